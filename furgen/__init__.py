@@ -1,0 +1,22 @@
+"""FurGen: procedural shell-and-fin fur textures from an explicit strand model (numpy only, no bpy).
+
+>>> import furgen
+>>> tex = furgen.generate(furgen.PRESETS["velvet"].replace(resolution=64), rng=1)
+>>> tex.shells.shape
+(16, 64, 64, 4)
+"""
+
+from .lut import anisotropic_lut
+from .mip import downsample, mip_chain
+from .params import GIB, SPECS, FurParams, Param, ParamSpec
+from .presets import PRESET_DESCRIPTIONS, PRESETS, PRESETS_FILE, preset
+from .raster import FurTextures, estimate_bytes, fin_height_texels, generate, shell_heights
+from .strands import Strands, blue_noise, place_strands
+
+__all__ = [
+    "FurParams", "Param", "ParamSpec", "SPECS", "GIB",
+    "Strands", "place_strands", "blue_noise",
+    "FurTextures", "generate", "estimate_bytes", "shell_heights", "fin_height_texels",
+    "mip_chain", "downsample", "anisotropic_lut",
+    "PRESETS", "PRESET_DESCRIPTIONS", "PRESETS_FILE", "preset",
+]

@@ -1,0 +1,177 @@
+"""The explicit strand model: blue-noise roots in a wrapping tile and a centre line per strand."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import SPECS, FurParams
+
+__all__ = ["Strands", "place_strands", "resolve_rng", "blue_noise"]
+
+# Order of the per-strand random streams: fixed, so adding a field never changes the others' draws.
+_STREAMS = ("placement", "thickness_base", "thickness_tip", "length", "tilt", "azimuth",
+            "curl_radius", "curl_turns", "curl_phase", "shade")
+
+
+def resolve_rng(rng) -> np.random.SeedSequence:
+    """One seed sequence from an int, a SeedSequence, a Generator or None."""
+    if isinstance(rng, np.random.SeedSequence):
+        return rng
+    if isinstance(rng, np.random.Generator):
+        return np.random.SeedSequence(int(rng.integers(0, 2**63)))
+    if rng is None or isinstance(rng, (int, np.integer)):
+        return np.random.SeedSequence(None if rng is None else int(rng))
+    raise ValueError(f"rng={rng!r} must be an int, a numpy Generator, a SeedSequence or None")
+
+
+@dataclass(frozen=True)
+class Strands:
+    """Strands of one tile; lengths in surface units, angles in radians, roots in [0, tile_size)."""
+
+    tile_size: float
+    root: np.ndarray          # (n, 2)
+    length: np.ndarray        # (n,) along the strand
+    thickness_base: np.ndarray
+    thickness_tip: np.ndarray
+    tilt: np.ndarray
+    azimuth: np.ndarray
+    curl_radius: np.ndarray
+    curl_turns: np.ndarray
+    curl_phase: np.ndarray
+    shade: np.ndarray
+
+    def __len__(self):
+        return len(self.length)
+
+    @property
+    def reach(self) -> np.ndarray:
+        """Height of each tip above the skin."""
+        return self.length * np.cos(self.tilt)
+
+    def center(self, t) -> np.ndarray:
+        """Centre line at fraction ``t`` of each strand's length: (n, m, 3) for t of shape (m,) or (n, m).
+
+        x, y are not wrapped into the tile (a strand may cross its edge); z is the height above the skin.
+        The helix winds in the tangent plane around an axis tilted by ``tilt`` towards ``azimuth``, so
+        the height rises monotonically with t and every horizontal slice meets a strand at most once.
+        """
+        t = np.asarray(t, dtype=np.float64)
+        if t.ndim == 1:
+            t = np.broadcast_to(t, (len(self), len(t)))
+        c = lambda a: a[:, None]  # noqa: E731 - column view
+        along = c(self.length) * t
+        lean = along * c(np.sin(self.tilt))
+        angle = c(self.curl_phase) + 2 * np.pi * c(self.curl_turns) * t
+        radius = c(self.curl_radius)
+        x = c(self.root[:, 0]) + lean * c(np.cos(self.azimuth)) + radius * (np.cos(angle) - c(np.cos(self.curl_phase)))
+        y = c(self.root[:, 1]) + lean * c(np.sin(self.azimuth)) + radius * (np.sin(angle) - c(np.sin(self.curl_phase)))
+        z = along * c(np.cos(self.tilt))
+        return np.stack([x, y, z], axis=-1)
+
+    def thickness(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=np.float64)
+        return self.thickness_base[:, None] + (self.thickness_tip - self.thickness_base)[:, None] * t
+
+    def at_height(self, h: float):
+        """Where each strand crosses height ``h``: (alive mask, t, xy wrapped into the tile, diameter)."""
+        reach = self.reach
+        alive = (reach >= h) & (self.length > 0)
+        if h <= 0:
+            t = np.zeros(len(self))
+        else:
+            safe = np.where(alive, reach, 1.0)
+            t = np.where(alive, np.minimum(h / safe, 1.0), 0.0)
+        idx = np.flatnonzero(alive)
+        sub = _take(self, idx)
+        tt = t[idx][:, None]
+        xy = sub.center(tt)[:, 0, :2] % self.tile_size
+        return idx, t[idx], xy, sub.thickness(tt)[:, 0]
+
+
+def _take(s: Strands, idx) -> Strands:
+    return Strands(s.tile_size, *(getattr(s, f)[idx] for f in Strands.__dataclass_fields__ if f != "tile_size"))
+
+
+def blue_noise(count: int, seed: np.random.SeedSequence) -> np.ndarray:
+    """``count`` points in the unit torus with Poisson-disk spacing (no clumps, no grid).
+
+    Parallel dart throwing on a cell grid (Wei 2008): cells small enough to hold one point, processed in
+    phases whose cells are farther apart than the disk radius, so every candidate of a phase is checked
+    against its neighbours at once. The radius is set to overshoot ``count`` slightly; the surplus is
+    dropped at random and any shortfall filled with uniform points.
+    """
+    placement, trim = (np.random.default_rng(s) for s in seed.spawn(2))
+    if count == 0:
+        return np.zeros((0, 2))
+    # A maximal Poisson-disk set of radius r holds about 0.69 / r^2 points per unit area; ask for a little more.
+    r = math.sqrt(0.62 / count)
+    g = math.ceil(math.sqrt(2.0) / r)
+    reach = math.ceil(r * g)             # neighbour cells to check
+    period = reach + 1                   # same-phase cells are >= reach cells apart
+    g = math.ceil(g / period) * period
+    cell = 1.0 / g
+    px = np.full((g, g), np.nan)
+    py = np.full((g, g), np.nan)
+    ii, jj = np.meshgrid(np.arange(g), np.arange(g), indexing="ij")
+    offsets = [(di, dj) for di in range(-reach, reach + 1) for dj in range(-reach, reach + 1) if di or dj]
+    phases = [(a, b) for a in range(period) for b in range(period)]
+    r2 = r * r
+    for _ in range(10):
+        for a, b in phases:
+            ci, cj = ii[a::period, b::period].ravel(), jj[a::period, b::period].ravel()
+            empty = np.isnan(px[ci, cj])
+            ci, cj = ci[empty], cj[empty]
+            if not len(ci):
+                continue
+            cx = (ci + placement.random(len(ci))) * cell
+            cy = (cj + placement.random(len(ci))) * cell
+            ok = np.ones(len(ci), dtype=bool)
+            for di, dj in offsets:
+                nx = px[(ci + di) % g, (cj + dj) % g]
+                ny = py[(ci + di) % g, (cj + dj) % g]
+                dx = np.abs(cx - nx)
+                dy = np.abs(cy - ny)
+                dx = np.minimum(dx, 1.0 - dx)
+                dy = np.minimum(dy, 1.0 - dy)
+                ok &= ~(dx * dx + dy * dy < r2)   # NaN neighbours compare False: no conflict
+            px[ci[ok], cj[ok]] = cx[ok]
+            py[ci[ok], cj[ok]] = cy[ok]
+    have = ~np.isnan(px)
+    pts = np.stack([px[have], py[have]], axis=1)
+    if len(pts) >= count:
+        keep = np.sort(trim.permutation(len(pts))[:count])
+        return pts[keep]
+    extra = trim.random((count - len(pts), 2))
+    return np.concatenate([pts, extra])
+
+
+def place_strands(params: FurParams, rng=None) -> Strands:
+    """Place ``params.strand_count`` strands in one tile and draw their per-strand parameters.
+
+    Parameters
+    ----------
+    params : FurParams
+    rng : int, numpy.random.Generator, numpy.random.SeedSequence or None
+        The same seed gives the same strands, bit for bit.
+    """
+    seeds = dict(zip(_STREAMS, resolve_rng(rng).spawn(len(_STREAMS))))
+    n = params.strand_count
+    uv = blue_noise(n, seeds["placement"])
+    draw = lambda name: getattr(params, name).sample(SPECS[name], uv, np.random.default_rng(seeds[name]))  # noqa: E731
+    tile = params.tile_size
+    return Strands(
+        tile_size=tile,
+        root=uv * tile,
+        length=draw("length") * params.max_height,
+        thickness_base=draw("thickness_base"),
+        thickness_tip=draw("thickness_tip"),
+        tilt=np.radians(draw("tilt")),
+        azimuth=np.radians(draw("azimuth")),
+        curl_radius=draw("curl_radius"),
+        curl_turns=draw("curl_turns"),
+        curl_phase=np.random.default_rng(seeds["curl_phase"]).uniform(0, 2 * np.pi, n),
+        shade=draw("shade"),
+    )

@@ -1,0 +1,317 @@
+"""FurGen: strand model, rasterisation, extremes and bad input. Pure numpy: no bpy needed."""
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import furgen
+from furgen import FurParams, Param
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def small(**kw):
+    base = dict(shells=4, resolution=64, max_height=0.05, tile_size=1.0, density=200.0,
+                thickness_base=0.02, thickness_tip=0.01, memory_limit=furgen.GIB)
+    base.update(kw)
+    return FurParams(**base)
+
+
+def test_furgen_never_imports_bpy():
+    for path in (ROOT / "furgen").rglob("*.py"):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            assert not any(n.split(".")[0] in ("bpy", "mathutils", "bmesh") for n in names), path
+    code = ("import sys; sys.modules['bpy'] = None; import furgen; "
+            "furgen.generate(furgen.PRESETS['velvet'].replace(resolution=16, shells=2), rng=0); "
+            "assert 'bpy' not in [m for m in sys.modules if sys.modules[m] is not None]")
+    subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True)
+
+
+# --- strand model ---------------------------------------------------------------------------------
+
+def test_strands_have_requested_count_and_lie_in_tile():
+    p = small(density=500.0, tile_size=2.0)
+    s = furgen.place_strands(p, rng=3)
+    assert len(s) == p.strand_count == 2000
+    assert (s.root >= 0).all() and (s.root < 2.0).all()
+
+
+def _nearest_neighbour(points):
+    d = np.abs(points[:, None, :] - points[None, :, :])
+    d = np.minimum(d, 1.0 - d)
+    d = np.sqrt((d ** 2).sum(-1))
+    np.fill_diagonal(d, np.inf)
+    return d.min(axis=1)
+
+
+def test_blue_noise_has_no_clumps_and_no_grid():
+    n = 1500
+    pts = furgen.blue_noise(n, np.random.SeedSequence(7))
+    nn = _nearest_neighbour(pts)
+    spacing = 1.0 / np.sqrt(n)
+    assert nn.min() > 0.6 * spacing          # uniform random points would have pairs at ~0
+    rand = _nearest_neighbour(np.random.default_rng(7).random((n, 2)))
+    assert rand.min() < 0.05 * spacing
+    assert nn.std() / nn.mean() > 0.05       # a lattice would have every neighbour at the same distance
+    # no preferred frequency: the periodogram's largest non-DC peak is modest
+    k = np.arange(-20, 21)
+    kx, ky = np.meshgrid(k, k)
+    phase = np.exp(-2j * np.pi * (np.outer(pts[:, 0], kx.ravel()) + np.outer(pts[:, 1], ky.ravel())))
+    power = np.abs(phase.sum(0)) ** 2 / n
+    power[len(power) // 2] = 0
+    assert power.max() < 12.0                # a jittered grid peaks at hundreds
+
+
+def test_centerline_starts_at_root_and_rises_to_reach():
+    p = small(tilt=Param.uniform(0, 60), curl_radius=0.01, curl_turns=2.0, length=Param.uniform(0.3, 1))
+    s = furgen.place_strands(p, rng=1)
+    line = s.center(np.linspace(0, 1, 9))
+    np.testing.assert_allclose(line[:, 0, :2], s.root, atol=1e-12)
+    np.testing.assert_allclose(line[:, 0, 2], 0.0, atol=1e-15)
+    np.testing.assert_allclose(line[:, -1, 2], s.reach, rtol=1e-12)
+    assert (np.diff(line[..., 2], axis=1) >= 0).all()
+
+
+def test_seeds_reproduce_and_differ():
+    p = small(tilt=Param.normal(20, 5), shade=Param.uniform(0, 1))
+    a = furgen.generate(p, rng=11)
+    b = furgen.generate(p, rng=11)
+    c = furgen.generate(p, rng=12)
+    for x, y in ((a.shells, b.shells), (a.fin, b.fin), (a.color, b.color), (a.strands.root, b.strands.root)):
+        assert x.tobytes() == y.tobytes()
+    assert not np.array_equal(a.strands.root, c.strands.root)
+    assert not np.array_equal(a.strands.tilt, c.strands.tilt)
+
+
+# --- parameters -----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kind,args", [("uniform", (5, 30)), ("normal", (20, 40)), ("lognormal", (10, 1.5))])
+def test_random_parameters_are_clipped_to_range(kind, args):
+    s = furgen.place_strands(small(density=400, tilt=getattr(Param, kind)(*args)), rng=2)
+    tilt = np.degrees(s.tilt)
+    assert tilt.min() >= 0 and tilt.max() <= 90 + 1e-9
+    assert tilt.std() > 1
+
+
+def test_texture_parameter_sampled_at_roots_with_wrapping():
+    m = np.zeros((8, 8))
+    m[:, 4:] = 1.0   # right half of the tile: long hair
+    s = furgen.place_strands(small(density=400, length=Param.texture(m, 0.2, 1.0)), rng=5)
+    u = s.root[:, 0]
+    # texel centres at (i + 0.5) / 8: the 0 -> 1 ramps sit around u = 7/16 and wrap around u = 15/16 -> 1/16
+    inner_left = (u > 1 / 16) & (u < 7 / 16)
+    inner_right = (u > 9 / 16) & (u < 15 / 16)
+    np.testing.assert_allclose(s.length[inner_left], 0.2 * 0.05)
+    np.testing.assert_allclose(s.length[inner_right], 1.0 * 0.05)
+    near_edge = u < 1 / 32   # halfway between texel 7 (=1) and texel 0 (=0) across the wrap
+    assert ((s.length[near_edge] > 0.011) & (s.length[near_edge] < 0.049)).all()
+
+
+@pytest.mark.parametrize("bad,msg", [
+    (np.full((4, 4), np.nan), "NaN"), (np.full((4, 4), np.inf), "NaN or infinite"), (np.zeros(16), "2-D"),
+    (np.zeros((4, 4, 3)), "2-D"), (np.full((4, 4), 2.0), r"\[0, 1\]"),
+])
+def test_bad_texture_map_names_parameter(bad, msg):
+    with pytest.raises(ValueError, match="thickness_base") as e:
+        small(thickness_base=Param.texture(bad, 0, 0.01))
+    assert e.match(msg)
+
+
+@pytest.mark.parametrize("name,value", [
+    ("shells", 0), ("shells", 257), ("resolution", 8), ("resolution", 8192), ("resolution", 100),
+    ("max_height", -1), ("density", -5), ("tilt", 91), ("tilt", -1), ("length", 1.5),
+    ("thickness_base", -0.1), ("curl_turns", float("nan")), ("root_color", (1, 2, 0)), ("shininess", 0.5),
+])
+def test_out_of_range_names_value_and_range(name, value):
+    with pytest.raises(ValueError) as e:
+        small(**{name: value})
+    text = str(e.value)
+    assert name in text and ("allowed" in text or "power of two" in text or "[0, 1]" in text)
+
+
+def test_memory_limit_refused_before_allocation():
+    p = FurParams(shells=256, resolution=4096, memory_limit=furgen.GIB)
+    assert furgen.estimate_bytes(p) > furgen.GIB
+    with pytest.raises(ValueError, match="memory_limit") as e:
+        furgen.generate(p, rng=0)
+    assert "MiB" in str(e.value)
+
+
+def test_params_roundtrip_json():
+    p = furgen.PRESETS["sheep"].replace(length=Param.texture(np.eye(4), 0.1, 0.9))
+    q = FurParams.from_json(json.loads(json.dumps(p.to_json())))
+    assert q == p
+
+
+# --- rasterisation --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("res", [16, 64, 256, 1024, 4096])
+@pytest.mark.parametrize("thickness_texels", [0.1, 0.5, 1.0, 3.0, 10.0])
+def test_mean_coverage_matches_analytic(res, thickness_texels):
+    diameter = thickness_texels / res                      # tile_size = 1
+    # as many hairs as fit without touching (blue-noise spacing keeps them apart), at most 2000
+    n = int(min(2000, max(1, 0.3 / diameter ** 2), 0.05 * res * res))
+    p = FurParams(shells=1, resolution=res, max_height=0.01, tile_size=1.0, density=float(n),
+                  thickness_base=diameter, thickness_tip=diameter, length=1.0, memory_limit=furgen.GIB)
+    tex = furgen.generate(p, rng=4)
+    mean = tex.shells[0, ..., 3].astype(np.float64).mean()
+    analytic = n * np.pi * (diameter / 2) ** 2
+    assert abs(mean / analytic - 1) < 0.03
+
+
+def test_subtexel_hair_keeps_fractional_coverage():
+    p = FurParams(shells=1, resolution=64, max_height=0.01, tile_size=1.0, density=1.0,
+                  thickness_base=0.1 / 64, thickness_tip=0.1 / 64)
+    a = furgen.generate(p, rng=0).shells[0, ..., 3]
+    area = np.pi * 0.05 ** 2
+    assert a.max() < 0.5 * area + area and a.max() > 0
+    np.testing.assert_allclose(a.sum(dtype=np.float64), area, rtol=1e-5)
+    assert 1 <= (a > 0).sum() <= 9
+
+
+def test_short_strand_absent_from_higher_slices():
+    p = small(shells=8, length=0.5, tilt=0.0)
+    a = furgen.generate(p, rng=0).shells[..., 3]
+    assert (a[:4].max(axis=(1, 2)) > 0).all()
+    assert (a[4:] == 0).all()
+
+
+def test_fin_tiles_and_shows_strands():
+    p = small(shells=4, density=400, tilt=Param.normal(20, 10), azimuth=Param.uniform(-180, 180))
+    fin = furgen.generate(p, rng=0).fin
+    assert fin.shape == (furgen.fin_height_texels(p), 64, 4)
+    assert fin[0, :, 3].mean() > fin[-1, :, 3].mean() >= 0   # thinner and fewer towards the tips
+    assert fin[..., 3].max() > 0
+
+
+# --- extremes: every output finite and in [0, 1] --------------------------------------------------
+
+EXTREMES = {
+    "1 shell": dict(shells=1), "256 shells": dict(shells=256, resolution=16),
+    "res 16": dict(resolution=16), "res 4096": dict(resolution=4096, shells=1, density=50),
+    "density 0": dict(density=0.0), "more hairs than texels": dict(resolution=16, density=5000.0),
+    "thickness 0": dict(thickness_base=0.0, thickness_tip=0.0), "tip thicker": dict(thickness_base=0.001, thickness_tip=0.05),
+    "length 0": dict(length=0.0), "length 1": dict(length=1.0),
+    "curl 0": dict(curl_radius=0.0, curl_turns=5), "curl beyond tile": dict(curl_radius=3.0, curl_turns=2),
+    "tilt 0": dict(tilt=0.0), "tilt 90": dict(tilt=90.0), "height 0": dict(max_height=0.0),
+}
+
+
+@pytest.mark.parametrize("case", EXTREMES)
+def test_extremes_finite_and_in_unit_range(case):
+    tex = furgen.generate(small(**EXTREMES[case]), rng=1)
+    for arr in (tex.shells, tex.fin, tex.color, tex.lut):
+        assert arr.dtype == np.float32
+        assert np.isfinite(arr).all()
+        assert arr.min() >= 0 and arr.max() <= 1
+
+
+def test_density_zero_is_transparent_and_saturation_is_full():
+    assert (furgen.generate(small(density=0.0), rng=0).shells[..., 3] == 0).all()
+    dense = furgen.generate(small(resolution=16, density=5000.0, thickness_base=0.1, thickness_tip=0.1), rng=0)
+    assert dense.shells[0, ..., 3].min() == 1.0
+
+
+# --- mip maps -------------------------------------------------------------------------------------
+
+def test_mip_chain_preserves_coverage_and_colour():
+    tex = furgen.generate(small(resolution=64, density=300), rng=2)
+    chain = furgen.mip_chain(tex.shells)
+    assert [lvl.shape[1] for lvl in chain] == [64, 32, 16, 8, 4, 2, 1]
+    base = tex.shells[..., 3].astype(np.float64).mean(axis=(1, 2))
+    for lvl in chain:
+        np.testing.assert_allclose(lvl[..., 3].astype(np.float64).mean(axis=(1, 2)), base, rtol=1e-5, atol=1e-7)
+        assert np.isfinite(lvl).all() and lvl.min() >= 0 and lvl.max() <= 1
+    # opaque red next to transparent black: filtered colour stays red (no dark fringe)
+    img = np.zeros((4, 4, 4), np.float32)
+    img[:, :2] = (1, 0, 0, 1)
+    low = furgen.mip_chain(img)[-1]
+    np.testing.assert_allclose(low[0, 0], (1, 0, 0, 0.5), atol=1e-6)
+    # slices are filtered independently
+    assert not np.allclose(chain[-1][0], chain[-1][-1])
+
+
+def test_mip_chain_wraps_and_handles_strips():
+    img = np.zeros((8, 8, 4), np.float32)
+    img[:, 0] = (0, 1, 0, 1)          # a column at the left edge bleeds to the right edge when wrapping
+    lvl = furgen.mip_chain(img)[1]
+    assert lvl[0, -1, 3] > 0 and lvl[0, 1, 3] == 0
+    fin = np.ones((4, 16, 4), np.float32)
+    assert [l.shape[:2] for l in furgen.mip_chain(fin)] == [(4, 16), (2, 8), (1, 4), (1, 2), (1, 1)]
+    with pytest.raises(ValueError, match="power of two"):
+        furgen.mip_chain(np.ones((6, 6, 4)))
+
+
+# --- anisotropic lookup ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("shininess", [1.0, 7.5, 100.0, 10000.0])
+@pytest.mark.parametrize("size", [8, 1024])
+def test_lut_matches_closed_form(size, shininess):
+    lut = furgen.anisotropic_lut(size=size, shininess=shininess)
+    assert lut.shape == (size, size, 4) and lut.dtype == np.float32
+    assert np.isfinite(lut).all() and lut.min() >= 0 and lut.max() <= 1
+    c = 2 * (np.arange(size) + 0.5) / size - 1
+    u, v = np.meshgrid(c, c)  # u varies along columns, v along rows
+    diffuse = np.sqrt(1 - u ** 2)
+    spec = np.maximum(0, np.sqrt(1 - u ** 2) * np.sqrt(1 - v ** 2) - u * v) ** shininess
+    np.testing.assert_allclose(lut[..., 0], diffuse, atol=1e-5)
+    np.testing.assert_allclose(lut[..., 1], spec, atol=1e-5)
+    assert (lut[..., 3] == 1).all()
+
+
+def test_lut_edges_are_exact():
+    # at |u| = |v| = 1 the closed form must give 0 diffuse, 0 or 1 specular and never NaN
+    from furgen.lut import anisotropic_lut
+    lut = anisotropic_lut(size=8, shininess=10000)
+    assert lut[0, 0, 1] == pytest.approx(0.0, abs=1e-5)      # u = v = -7/8: T.L T.V > 0, lobe closed
+    i = 7  # u = +7/8 (light ahead), v = -7/8 (viewer behind): mirror direction, full highlight
+    assert lut[0, i, 1] == pytest.approx(1.0, abs=1e-5)
+    with pytest.raises(ValueError, match="size"):
+        anisotropic_lut(size=4)
+    with pytest.raises(ValueError, match="shininess"):
+        anisotropic_lut(shininess=0)
+
+
+# --- presets and command line ---------------------------------------------------------------------
+
+def test_presets_all_generate():
+    assert set(furgen.PRESETS) == {"bear", "velvet", "shaggy", "sheep"}
+    for name, p in furgen.PRESETS.items():
+        tex = furgen.generate(p.replace(resolution=32, shells=4, density=p.density / 64), rng=0)
+        assert tex.shells[0, ..., 3].mean() > 0, name
+
+
+def test_cli_reproduces_byte_identical_images(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    base = [sys.executable, "-m", "furgen", "--preset", "velvet", "--resolution", "32", "--shells", "3", "--seed", "9"]
+    subprocess.run(base + ["--out", str(a)], cwd=ROOT, check=True, capture_output=True)
+    subprocess.run([sys.executable, "-m", "furgen", "--params", str(a / "params.json"), "--out", str(b)],
+                   cwd=ROOT, check=True, capture_output=True)
+    files = sorted(f.name for f in a.iterdir())
+    assert "shell_000.png" in files and "fin.png" in files and "shell_000_mip5.png" in files and "lut.png" in files
+    assert files == sorted(f.name for f in b.iterdir())
+    for name in files:
+        if name.endswith(".png"):
+            assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+def test_cli_help_documents_every_parameter_and_rejects_bad_values(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "furgen", "--help"], cwd=ROOT, check=True,
+                         capture_output=True, text=True).stdout
+    for name, spec in furgen.SPECS.items():
+        assert "--" + name.replace("_", "-") in out
+        assert spec.unit.split()[0] in out
+    bad = subprocess.run([sys.executable, "-m", "furgen", "--tilt", "120", "--out", str(tmp_path)],
+                         cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode == 2 and "tilt=120" in bad.stderr and "allowed 0 to 90" in bad.stderr
