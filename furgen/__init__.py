@@ -12,6 +12,7 @@ from .params import GIB, SPECS, FurParams, Param, ParamSpec
 from .presets import PRESET_DESCRIPTIONS, PRESETS, PRESETS_FILE, preset
 from .raster import FurTextures, estimate_bytes, fin_height_texels, generate, shell_heights
 from .strands import Strands, blue_noise, place_strands
+from .surface import coat_vertex_count, uv_density
 
 __all__ = [
     "FurParams", "Param", "ParamSpec", "SPECS", "GIB",
@@ -19,4 +20,5 @@ __all__ = [
     "FurTextures", "generate", "estimate_bytes", "shell_heights", "fin_height_texels",
     "mip_chain", "downsample", "anisotropic_lut",
     "PRESETS", "PRESET_DESCRIPTIONS", "PRESETS_FILE", "preset",
+    "uv_density", "coat_vertex_count",
 ]

@@ -18,3 +18,57 @@ os.environ["BLENDER_USER_RESOURCES"] = _USER
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "render: renders an image with EEVEE or Cycles (64-128 px, few samples)")
+
+
+EXTENSION_MODULE = "bl_ext.user_default.pelt"
+
+
+def extension_tool():
+    """Blender's own extension CLI, shipped inside the bpy wheel."""
+    import glob
+    for p in sys.path:
+        found = glob.glob(os.path.join(p, "bpy", "*", "scripts", "addons_core", "bl_pkg", "cli", "blender_ext.py"))
+        if found:
+            return found[0]
+    raise RuntimeError("blender_ext.py not found: is the bpy wheel installed?")
+
+
+@pytest.fixture(scope="session")
+def pelt_zip(tmp_path_factory):
+    """The extension built from this checkout by Blender's tool, as a user would download it."""
+    import subprocess
+    out = tmp_path_factory.mktemp("dist")
+    subprocess.run([sys.executable, extension_tool(), "build", "--source-dir", str(ROOT), "--output-dir", str(out)],
+                   check=True, capture_output=True)
+    (zip_path,) = out.glob("pelt-*.zip")
+    return zip_path
+
+
+def _enable():
+    import addon_utils
+    import bpy
+    if EXTENSION_MODULE not in bpy.context.preferences.addons:
+        addon_utils.enable(EXTENSION_MODULE, default_set=True, handle_error=None)
+
+
+@pytest.fixture(scope="session")
+def pelt(pelt_zip):
+    """Pelt installed from its zip into a throw-away user folder and enabled, like a user does it."""
+    import importlib
+    import bpy
+    result = bpy.ops.extensions.package_install_files(filepath=str(pelt_zip), repo="user_default", enable_on_install=True)
+    assert result == {"FINISHED"}
+    module = importlib.import_module(EXTENSION_MODULE)
+    assert os.path.realpath(module.__file__).startswith(os.path.realpath(_USER)), "Pelt must run from the installed zip"
+    return module
+
+
+@pytest.fixture
+def blender(pelt):
+    """Factory settings around every Blender test (Pelt re-enabled, as a user's preferences would keep it)."""
+    import bpy
+    bpy.ops.wm.read_factory_settings(use_empty=False)
+    _enable()
+    yield pelt
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    _enable()

@@ -1,0 +1,25 @@
+"""Blender glue: properties, operators, the panel and the lights handler."""
+
+import bpy
+
+from . import handlers, operators, panel, props
+
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(props.CLASSES + operators.CLASSES + panel.CLASSES)
+
+
+def _menu(self, _context):
+    self.layout.operator("pelt.add_fur", icon="OUTLINER_OB_CURVES")
+
+
+def register():
+    _register_classes()
+    props.register_properties()
+    handlers.register_handlers()
+    bpy.types.VIEW3D_MT_object.append(_menu)
+
+
+def unregister():
+    bpy.types.VIEW3D_MT_object.remove(_menu)
+    handlers.unregister_handlers()
+    props.unregister_properties()
+    _unregister_classes()

@@ -1,0 +1,302 @@
+"""The life of a coat: create or update a fur object for a surface, rebuild it, bake it, remove it."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import bpy
+
+from .. import compat
+from ..shaders import attributes as A
+from ..shaders import materials as M
+from . import bake as B
+from . import geometry as G
+
+DEFAULT_VERTEX_LIMIT = 20_000_000
+
+
+class PeltError(ValueError):
+    """A user-facing problem: the operator reports it and changes nothing."""
+
+
+def fur_name(surface) -> str:
+    return f"{surface.name} Fur"
+
+
+def check_surface(obj):
+    if obj is None:
+        raise PeltError("Select a mesh object to grow fur on")
+    if obj.type != "MESH":
+        raise PeltError(f"'{obj.name}' is a {obj.type.lower()}, not a mesh: Pelt grows fur on meshes only")
+    if len(obj.data.polygons) == 0:
+        raise PeltError(f"'{obj.name}' has no faces: fur grows on faces")
+    if obj.get("pelt_fur") or getattr(obj, "pelt", None) is not None and obj.pelt.is_fur:
+        raise PeltError(f"'{obj.name}' is a Pelt coat itself; select its surface instead")
+
+
+def estimate(surface, shells: int, fins: bool) -> int:
+    me = surface.data
+    return _furgen().coat_vertex_count(len(me.vertices), len(me.edges), shells, fins)
+
+
+def uv_scale(surface, uv_map: str, tile_size: float) -> float:
+    """Tiles per UV unit so texels have the same size on the surface wherever the UVs allow."""
+    from .. import furgen
+
+    me = surface.data
+    uv_layer = me.uv_layers.get(uv_map)
+    if uv_layer is None:
+        return 1.0 / tile_size
+    me.calc_loop_triangles()
+    n = len(me.loop_triangles)
+    tris = np.empty(n * 3, np.int32)
+    me.loop_triangles.foreach_get("vertices", tris)
+    loops = np.empty(n * 3, np.int32)
+    me.loop_triangles.foreach_get("loops", loops)
+    co = np.empty(len(me.vertices) * 3, np.float32)
+    me.vertices.foreach_get("co", co)
+    uv = np.empty(len(me.loops) * 2, np.float32)
+    uv_layer.data.foreach_get("uv", uv)
+    scale = np.abs(np.asarray(surface.matrix_world.to_scale()))
+    positions = co.reshape(-1, 3) * scale   # fur height and tiles are measured on the scaled surface
+    density = furgen.uv_density(positions, tris.reshape(-1, 3), uv.reshape(-1, 2)[loops].reshape(-1, 3, 2))
+    return density / tile_size if density > 0 else 1.0 / tile_size
+
+
+def params_of(settings) -> "furgen.FurParams":  # noqa: F821
+    from .. import furgen
+
+    base = furgen.FurParams.from_json(json.loads(settings.params_json)) if settings.params_json else furgen.PRESETS[settings.preset]
+    return base.replace(shells=settings.slices, resolution=int(settings.resolution), max_height=settings.height,
+                        density=settings.density, shininess=settings.shininess,
+                        root_color=tuple(settings.root_color), tip_color=tuple(settings.tip_color))
+
+
+def material_settings(settings) -> dict:
+    return {key: (tuple(getattr(settings, key)) if "color" in key else getattr(settings, key)) for _, key, _ in M.SETTINGS}
+
+
+def _focal_driver(fur, mod, scene):
+    """Focal length in pixels from the scene camera and render size: a simple expression."""
+    path = G.input_path(mod, "Focal Pixels")
+    fur.driver_remove(path)
+    drv = fur.driver_add(path).driver
+    drv.type = "SCRIPTED"
+    for name, data_path in (("lens", "camera.data.lens"), ("sensor", "camera.data.sensor_width"),
+                            ("resx", "render.resolution_x"), ("pct", "render.resolution_percentage")):
+        var = drv.variables.new()
+        var.name = name
+        var.type = "SINGLE_PROP"
+        var.targets[0].id_type = "SCENE"
+        var.targets[0].id = scene
+        var.targets[0].data_path = data_path
+    drv.expression = "lens / sensor * resx * pct / 100"
+
+
+def sync_geometry(fur):
+    """Push the coat's geometry settings into its modifier (cheap: no rebake)."""
+    s = fur.pelt
+    mod = fur.modifiers.get("Pelt")
+    if mod is None or mod.node_group is None:
+        return
+    values = {
+        "Surface": s.surface, "Height": s.height, "Shells": s.shells, "Auto Shells": s.auto_shells,
+        "Min Shells": s.min_shells, "Max Shells": max(s.min_shells, s.max_shells), "Pixels Per Shell": s.pixels_per_shell,
+        "Fins": s.fins, "Silhouette Fins": s.silhouette_fins, "Fin Margin": s.fin_margin,
+        "Density Mask": s.density_mask, "Length Map": s.length_map, "UV Map": s.uv_map,
+        "Tile Size": s.tile_size, "UV Scale": s.uv_scale, "Tilt": s.tilt,
+    }
+    for name, value in values.items():
+        G.set_input(mod, name, value)
+    fur.update_tag()
+
+
+def sync_materials(fur):
+    settings = material_settings(fur.pelt)
+    for slot in fur.get("pelt_materials", []):
+        mat = bpy.data.materials.get(slot)
+        if mat is not None:
+            M.apply_settings(mat, settings)
+
+
+def build(context, fur, progress=None):
+    """(Re)generate textures, images, materials and node groups of ``fur`` from its settings."""
+    from .. import furgen
+
+    s = fur.pelt
+    params = params_of(s)
+    step = progress or (lambda _v: None)
+    step(0.05)
+    tex = furgen.generate(params, rng=s.seed)
+    step(0.6)
+    owner = fur.name
+    baked = B.bake(owner, tex, lod=s.texture_lod)
+    step(0.8)
+    lights = M.lights_group(f"Pelt Lights {owner}", baked["lut"], context.scene)
+    key = owner
+    mat_settings = material_settings(s)
+    shell_mats = [M.shell_material(f"Pelt {owner} Shells {i}", key, im, i, baked["slices"], baked["color"], lights, mat_settings)
+                  for i, im in enumerate(baked["shells"])]
+    fin_mat = M.fin_material(f"Pelt {owner} Fin", key, baked["fin"], baked["mean_brightness"], lights, mat_settings)
+    names = [m.name for m in shell_mats] + [fin_mat.name]
+    for old in fur.get("pelt_materials", []):
+        if old not in names and (m := bpy.data.materials.get(old)) is not None:
+            bpy.data.materials.remove(m)
+    fur["pelt_materials"] = names
+    mod = fur.modifiers.get("Pelt") or fur.modifiers.new("Pelt", "NODES")
+    mod.node_group = G.wrapper_group(f"Pelt {owner}", shell_mats, fin_mat, baked["slices"])
+    fur.data.materials.clear()
+    for m in shell_mats + [fin_mat]:
+        fur.data.materials.append(m)
+    sync_geometry(fur)
+    _focal_driver(fur, mod, context.scene)
+    s.texture_bytes = baked["bytes"]
+    check_cycles_bounces(context.scene, fur)
+    step(1.0)
+    return baked
+
+
+def check_cycles_bounces(scene, fur):
+    """Shells need a transparent bounce each in Cycles: raise the limit if it is below the coat's."""
+    need = (max(fur.pelt.max_shells, fur.pelt.shells) if fur.pelt.auto_shells else fur.pelt.shells) + 8
+    cycles = getattr(scene, "cycles", None)
+    if cycles is None or cycles.transparent_max_bounces >= need:
+        return None
+    cycles.transparent_max_bounces = need
+    if scene.render.engine == "CYCLES" and cycles.max_bounces < need:
+        cycles.max_bounces = need
+    return need
+
+
+def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFAULT_VERTEX_LIMIT, progress=None):
+    """Give ``surface`` a coat (or update the one it has). Raises PeltError before changing anything."""
+    from .. import furgen
+
+    check_surface(surface)
+    overrides = dict(overrides or {})
+    fur = bpy.data.objects.get(fur_name(surface))
+    if fur is not None and not fur.pelt.is_fur:
+        raise PeltError(f"an object named '{fur.name}' already exists and is not a Pelt coat")
+    if preset not in furgen.PRESETS:
+        raise PeltError(f"unknown preset '{preset}'; have {', '.join(sorted(furgen.PRESETS))}")
+    base = furgen.PRESETS[preset]
+    shells = overrides.get("shells", base.shells)
+    worst = max(shells, overrides.get("max_shells", 64)) if overrides.get("auto_shells", True) else shells
+    need = estimate(surface, worst, overrides.get("fins", True))
+    if need > vertex_limit:
+        raise PeltError(f"this coat would have about {need:,} vertices ({worst} shells on {len(surface.data.vertices):,} "
+                        f"vertices plus fins), over the limit of {vertex_limit:,}; use fewer shells or a lighter mesh")
+    try:
+        params = base.replace(**{k: v for k, v in overrides.items() if k in furgen.SPECS})
+        furgen.estimate_bytes(params)
+        if furgen.estimate_bytes(params) > params.memory_limit:
+            furgen.generate(params)  # raises the precise ValueError
+    except ValueError as e:
+        raise PeltError(str(e)) from None
+
+    made = fur is None
+    if made:
+        me = bpy.data.meshes.new(fur_name(surface))
+        fur = bpy.data.objects.new(fur_name(surface), me)
+        for coll in surface.users_collection:
+            coll.objects.link(fur)
+        fur.parent = surface
+        fur.matrix_parent_inverse.identity()
+        fur.matrix_basis.identity()
+    try:
+        s = fur.pelt
+        s.is_fur = True
+        s.surface = surface
+        s.preset = preset
+        s.params_json = json.dumps(base.to_json())
+        s.slices = params.shells
+        s.shells = overrides.get("shells", params.shells)
+        s.resolution = str(params.resolution)
+        s.height = params.max_height
+        s.density = params.density
+        s.tile_size = params.tile_size
+        s.shininess = params.shininess
+        s.root_color = params.root_color
+        s.tip_color = params.tip_color
+        s.tilt = math.radians(params.tilt.mean_hint(furgen.SPECS["tilt"]))
+        for key in ("auto_shells", "min_shells", "max_shells", "pixels_per_shell", "fins", "silhouette_fins",
+                    "fin_margin", "density_mask", "length_map", "seed", "texture_lod"):
+            if key in overrides:
+                setattr(s, key, overrides[key])
+        s.uv_map = overrides.get("uv_map") or (surface.data.uv_layers.active.name if surface.data.uv_layers.active else "")
+        s.uv_scale = uv_scale(surface, s.uv_map, s.tile_size)
+        build(context, fur, progress)
+    except Exception:
+        if made:
+            remove(fur)
+        raise
+    return fur
+
+
+def remove(fur):
+    """Delete a coat and everything it made; shared groups go when the last coat does."""
+    owner = fur.name
+    names = list(fur.get("pelt_materials", []))
+    mesh = fur.data
+    bpy.data.objects.remove(fur)
+    if mesh is not None and mesh.users == 0:
+        bpy.data.meshes.remove(mesh)
+    for name in names:
+        if (m := bpy.data.materials.get(name)) is not None and m.users == 0:
+            bpy.data.materials.remove(m)
+    for name in (f"Pelt {owner}", f"Pelt Lights {owner}"):
+        if (g := bpy.data.node_groups.get(name)) is not None and g.users == 0:
+            bpy.data.node_groups.remove(g)
+    for im in [im for im in bpy.data.images if im.name.startswith(f"Pelt {owner} ")]:
+        if im.users == 0:
+            bpy.data.images.remove(im)
+    for name in (G.CORE_NAME, M.SHADING_NAME):
+        if (g := bpy.data.node_groups.get(name)) is not None and g.users == 0:
+            bpy.data.node_groups.remove(g)
+
+
+def coats(scene):
+    return [o for o in scene.objects if o.type == "MESH" and o.pelt.is_fur]
+
+
+def refresh_lights(scene) -> int:
+    """Rebuild the lights group of every coat whose scene lights changed. Returns how many changed."""
+    key = M.lights_key(scene)
+    changed = 0
+    for fur in coats(scene):
+        group = bpy.data.node_groups.get(f"Pelt Lights {fur.name}")
+        lut = bpy.data.images.get(B.image_names(fur.name, 0)["lut"])
+        if group is not None and lut is not None and group.get("pelt_lights_key") != key:
+            M.lights_group(group.name, lut, scene)
+            changed += 1
+    return changed
+
+
+def bake_to_mesh(context, fur):
+    """Replace the live coat by a plain mesh of its evaluated geometry (UVs, attributes, materials kept)."""
+    dg = context.evaluated_depsgraph_get()
+    evaluated = fur.evaluated_get(dg)
+    mesh = bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=True, depsgraph=dg)
+    old = fur.data
+    path = fur.modifiers["Pelt"] and G.input_path(fur.modifiers["Pelt"], "Focal Pixels")
+    fur.driver_remove(path)
+    group = fur.modifiers["Pelt"].node_group
+    fur.modifiers.remove(fur.modifiers["Pelt"])
+    fur.data = mesh
+    mesh.name = f"{fur.name} Baked"
+    if old.users == 0:
+        bpy.data.meshes.remove(old)
+    if group is not None and group.users == 0:
+        bpy.data.node_groups.remove(group)
+    if A.UV in mesh.attributes:
+        mesh.attributes.active_color = None
+    fur.pelt.is_fur = False
+    fur["pelt_baked"] = True
+    return mesh
+
+
+def _furgen():
+    from .. import furgen
+    return furgen

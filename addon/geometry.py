@@ -1,0 +1,318 @@
+"""The "Pelt Coat" Geometry Nodes group: shells and fins built live from the surface's evaluated mesh."""
+
+from __future__ import annotations
+
+import bpy
+
+from ..shaders import attributes as A
+from ..shaders.nodetree import Tree, interface
+
+CORE_NAME = "Pelt Coat"
+CORE_VERSION = 4  # bump when the tree changes: files made by older versions get rebuilt
+
+# The modifier's inputs, described once: (name, socket type, default, extra socket properties)
+INPUTS = [
+    ("Surface", "NodeSocketObject", None, {}),
+    ("Height", "NodeSocketFloat", 0.08, {"min_value": 0.0, "subtype": "DISTANCE", "description": "Fur height above the skin"}),
+    ("Shells", "NodeSocketInt", 32, {"min_value": 1, "max_value": 256, "description": "Shell count when Auto Shells is off"}),
+    ("Auto Shells", "NodeSocketBool", True, {"description": "Follow the fur's projected height in pixels for the scene camera"}),
+    ("Min Shells", "NodeSocketInt", 4, {"min_value": 1, "max_value": 256}),
+    ("Max Shells", "NodeSocketInt", 64, {"min_value": 1, "max_value": 256}),
+    ("Pixels Per Shell", "NodeSocketFloat", 1.0, {"min_value": 0.05, "description": "Target spacing of neighbouring shells on screen"}),
+    ("Focal Pixels", "NodeSocketFloat", 0.0, {"min_value": 0.0, "description": "Focal length in pixels (driven from the scene camera and render size)"}),
+    ("Fins", "NodeSocketBool", True, {}),
+    ("Silhouette Fins", "NodeSocketBool", True, {"description": "Fins only near the silhouette seen from the scene camera"}),
+    ("Fin Margin", "NodeSocketFloat", 0.25, {"min_value": 0.0, "max_value": 1.0, "description": "How far past the silhouette fins extend (cosine of the view angle)"}),
+    ("Density Mask", "NodeSocketString", "", {"description": "Vertex group or attribute: where zero, no fur is made"}),
+    ("Length Map", "NodeSocketString", "", {"description": "Vertex group or attribute scaling the fur height; zero makes no fur"}),
+    ("UV Map", "NodeSocketString", "UVMap", {}),
+    ("UV Scale", "NodeSocketFloat", 1.0, {"min_value": 0.0, "description": "Texture tiles per UV unit"}),
+    ("Tile Size", "NodeSocketFloat", 0.25, {"min_value": 1e-6, "subtype": "DISTANCE", "description": "Side of one texture tile on the surface"}),
+    ("Tilt", "NodeSocketFloat", 0.35, {"subtype": "ANGLE", "description": "Lean of the hair tangent towards the comb direction"}),
+    ("Comb", "NodeSocketVector", (0.0, 0.0, -1.0), {"description": "Direction hair is combed towards (object space)"}),
+]
+
+
+def input_names():
+    return [name for name, *_ in INPUTS]
+
+
+def _declare(tree):
+    sockets = [("Geometry", "OUTPUT", "NodeSocketGeometry", {})]
+    for name, kind, default, props in INPUTS:
+        p = dict(props)
+        if default is not None:
+            p["default_value"] = default
+        sockets.append((name, "INPUT", kind, p))
+    interface(tree, sockets)
+
+
+def core_group():
+    """The shared coat group, built once per file (and rebuilt when CORE_VERSION changes)."""
+    tree = bpy.data.node_groups.get(CORE_NAME)
+    if tree is not None and tree.get("pelt_version") == CORE_VERSION:
+        return tree
+    if tree is None:
+        tree = bpy.data.node_groups.new(CORE_NAME, "GeometryNodeTree")
+    _declare(tree)
+    _build_core(Tree(tree))
+    tree["pelt_version"] = CORE_VERSION
+    return tree
+
+
+def _named(t, name_socket, data_type="FLOAT"):
+    n = t.node("GeometryNodeInputNamedAttribute", data_type=data_type)
+    t.set(n.inputs["Name"], name_socket)
+    return n
+
+
+def _store(t, geo, name, value, data_type, domain, selection=None):
+    n = t.node("GeometryNodeStoreNamedAttribute", data_type=data_type, domain=domain)
+    t.link(geo, n.inputs["Geometry"])
+    n.inputs["Name"].default_value = name
+    t.set(n.inputs["Value"], value)
+    if selection is not None:
+        t.set(n.inputs["Selection"], selection)
+    return n.outputs[0]
+
+
+def _switch(t, kind, cond, false, true):
+    n = t.node("GeometryNodeSwitch", input_type=kind)
+    t.set(n.inputs["Switch"], cond)
+    t.set(n.inputs["False"], false)
+    t.set(n.inputs["True"], true)
+    return n.outputs[0]
+
+
+def _delete(t, geo, selection, domain, mode="ALL"):
+    n = t.node("GeometryNodeDeleteGeometry", domain=domain, mode=mode)
+    t.link(geo, n.inputs["Geometry"])
+    t.set(n.inputs["Selection"], selection)
+    return n.outputs[0]
+
+
+def _sample(t, geo, value, index, data_type):
+    n = t.node("GeometryNodeSampleIndex", data_type=data_type, domain="POINT")
+    t.link(geo, n.inputs["Geometry"])
+    t.set(n.inputs["Value"], value)
+    t.set(n.inputs["Index"], index)
+    return n.outputs[0]
+
+
+def _build_core(t: Tree):
+    gi = t.node("NodeGroupInput")
+    go = t.node("NodeGroupOutput")
+    I = gi.outputs  # noqa: E741
+
+    surface = t.node("GeometryNodeObjectInfo", transform_space="RELATIVE")
+    t.link(I["Surface"], surface.inputs["Object"])
+    geo = surface.outputs["Geometry"]
+
+    # Only faces carry fur: drop loose edges and loose vertices (and everything that is not a mesh).
+    edge_faces = t.node("GeometryNodeInputMeshEdgeNeighbors").outputs["Face Count"]
+    geo = _delete(t, geo, t.math("LESS_THAN", edge_faces, 0.5), "EDGE", "EDGE_FACE")
+    vert_faces = t.node("GeometryNodeInputMeshVertexNeighbors").outputs["Face Count"]
+    geo = _delete(t, geo, t.math("LESS_THAN", vert_faces, 0.5), "POINT")
+
+    # Per-area control: density mask and length map, 1 where the attribute does not exist.
+    def map_or_one(name_socket):
+        n = _named(t, name_socket)
+        return _switch(t, "FLOAT", n.outputs["Exists"], 1.0, t.math("MAXIMUM", n.outputs["Attribute"], 0.0))
+
+    density = map_or_one(I["Density Mask"])
+    length = map_or_one(I["Length Map"])
+    grows = t.math("MULTIPLY", density, length)
+    face_grows = t.node("GeometryNodeFieldOnDomain", data_type="FLOAT", domain="FACE")
+    t.link(grows, face_grows.inputs["Value"])
+    geo = _delete(t, geo, t.math("LESS_THAN", face_grows.outputs[0], 1e-6), "FACE", "ONLY_FACE")
+    geo = _delete(t, geo, t.math("LESS_THAN", t.node("GeometryNodeInputMeshVertexNeighbors").outputs["Face Count"], 0.5), "POINT")
+
+    # Attributes every shell and fin inherits from the skin.
+    normal = t.vmath("NORMALIZE", t.node("GeometryNodeInputNormal").outputs["Normal"])
+    geo = _store(t, geo, A.BASE_NORMAL, normal, "FLOAT_VECTOR", "POINT")
+    geo = _store(t, geo, "pelt_length", length, "FLOAT", "POINT")
+    geo = _store(t, geo, A.DENSITY, density, "FLOAT", "POINT")
+    # hair tangent: the normal leaned by Tilt towards the comb direction projected into the tangent plane
+    comb = I["Comb"]
+    along = t.vmath("SCALE", normal, scale=t.vmath("DOT_PRODUCT", comb, normal, out="Value"))
+    side = t.vmath("NORMALIZE", t.vmath("SUBTRACT", comb, along))
+    tangent = t.vmath("NORMALIZE", t.vmath("ADD", t.vmath("SCALE", normal, scale=t.math("COSINE", I["Tilt"])),
+                                               t.vmath("SCALE", side, scale=t.math("SINE", I["Tilt"]))))
+    safe_tangent = _switch(t, "VECTOR", t.math("LESS_THAN", t.vmath("LENGTH", tangent, out="Value"), 0.5), tangent, normal)
+    geo = _store(t, geo, A.TANGENT, safe_tangent, "FLOAT_VECTOR", "POINT")
+    # texture coordinates in tiles; without the named UV map, a planar projection of the positions
+    uv = _named(t, I["UV Map"], "FLOAT_VECTOR")
+    pos = t.node("GeometryNodeInputPosition").outputs[0]
+    planar = t.vmath("SCALE", pos, scale=t.math("DIVIDE", 1.0, I["Tile Size"]))
+    uv_tiles = _switch(t, "VECTOR", uv.outputs["Exists"], planar, t.vmath("SCALE", uv.outputs["Attribute"], scale=I["UV Scale"]))
+    geo = _store(t, geo, A.UV, uv_tiles, "FLOAT2", "CORNER")
+    skin = geo
+
+    # Camera, in this object's space. A missing camera reads as scale 0.
+    cam = t.node("GeometryNodeObjectInfo", transform_space="RELATIVE")
+    t.link(t.node("GeometryNodeInputActiveCamera").outputs[0], cam.inputs["Object"])
+    has_cam = t.math("GREATER_THAN", t.vmath("LENGTH", cam.outputs["Scale"], out="Value"), 0.0)
+    cam_pos = cam.outputs["Location"]
+
+    # Shell count: fixed, or enough shells that neighbours sit about Pixels Per Shell apart on screen.
+    dist = t.vmath("DISTANCE", pos, cam_pos, out="Value")
+    stat = t.node("GeometryNodeAttributeStatistic", data_type="FLOAT", domain="POINT")
+    t.link(skin, stat.inputs["Geometry"])
+    t.link(dist, stat.inputs["Attribute"])
+    max_len = t.node("GeometryNodeAttributeStatistic", data_type="FLOAT", domain="POINT")
+    t.link(skin, max_len.inputs["Geometry"])
+    t.link(length, max_len.inputs["Attribute"])
+    pixels = t.math("DIVIDE", t.math("MULTIPLY", t.math("MULTIPLY", I["Height"], max_len.outputs["Max"]), I["Focal Pixels"]),
+                    t.math("MAXIMUM", stat.outputs["Min"], 1e-6))
+    wanted = t.math("CEIL", t.math("DIVIDE", pixels, I["Pixels Per Shell"]))
+    auto = t.math("MINIMUM", t.math("MAXIMUM", wanted, I["Min Shells"]), I["Max Shells"])
+    use_auto = t.math("MULTIPLY", t.math("MULTIPLY", I["Auto Shells"], has_cam), t.math("GREATER_THAN", I["Focal Pixels"], 0.0))
+    count = _switch(t, "FLOAT", use_auto, t.math("MAXIMUM", I["Shells"], 1.0), auto)
+
+    # Shells: the skin instanced once per shell and realised once (linear in the shell count).
+    points = t.node("GeometryNodePoints")
+    t.link(count, points.inputs["Count"])
+    inst = t.node("GeometryNodeInstanceOnPoints")
+    t.link(points.outputs[0], inst.inputs["Points"])
+    t.link(skin, inst.inputs["Instance"])
+    shells = _store(t, inst.outputs[0], A.SHELL, t.node("GeometryNodeInputIndex").outputs[0], "INT", "INSTANCE")
+    real = t.node("GeometryNodeRealizeInstances")
+    t.link(shells, real.inputs["Geometry"])
+    shells = real.outputs[0]
+    shell_index = _named(t, A.SHELL, "INT").outputs["Attribute"]
+    h = t.math("DIVIDE", t.math("ADD", shell_index, 1.0), count)
+    base_normal = _named(t, A.BASE_NORMAL, "FLOAT_VECTOR").outputs["Attribute"]
+    lift = t.math("MULTIPLY", t.math("MULTIPLY", I["Height"], _named(t, "pelt_length").outputs["Attribute"]), h)
+    sp = t.node("GeometryNodeSetPosition")
+    t.link(shells, sp.inputs["Geometry"])
+    t.link(t.vmath("SCALE", base_normal, scale=lift), sp.inputs["Offset"])
+    shells = _store(t, sp.outputs[0], A.HEIGHT, h, "FLOAT", "POINT")
+    shells = _store(t, shells, A.KIND, A.KIND_SHELL, "INT", "FACE")
+    shells = _store(t, shells, A.SHELL_COUNT, count, "FLOAT", "POINT")
+
+    # Fins: a quad on each chosen edge, standing along the two vertices' averaged normals.
+    # Silhouette test per edge: some adjacent face is not clearly back-facing and some is not clearly
+    # front-facing (face -> edge evaluation averages, so "> 0" means "at least one").
+    face_pos = t.node("GeometryNodeInputPosition").outputs[0]
+    view = t.vmath("NORMALIZE", t.vmath("SUBTRACT", cam_pos, face_pos))
+    facing = t.vmath("DOT_PRODUCT", t.node("GeometryNodeInputNormal").outputs["Normal"], view, out="Value")
+    not_back = t.node("GeometryNodeFieldOnDomain", data_type="FLOAT", domain="FACE")
+    t.link(t.math("GREATER_THAN", facing, t.math("MULTIPLY", I["Fin Margin"], -1.0)), not_back.inputs["Value"])
+    not_front = t.node("GeometryNodeFieldOnDomain", data_type="FLOAT", domain="FACE")
+    t.link(t.math("LESS_THAN", facing, I["Fin Margin"]), not_front.inputs["Value"])
+    silhouette = t.math("MULTIPLY", t.math("GREATER_THAN", not_back.outputs[0], 0.0), t.math("GREATER_THAN", not_front.outputs[0], 0.0))
+    boundary = t.math("LESS_THAN", t.node("GeometryNodeInputMeshEdgeNeighbors").outputs["Face Count"], 1.5)
+    only_silhouette = t.math("MULTIPLY", I["Silhouette Fins"], has_cam)
+    chosen = _switch(t, "FLOAT", only_silhouette, 1.0, t.math("MAXIMUM", silhouette, boundary))
+    chosen = t.math("MULTIPLY", chosen, I["Fins"])
+
+    ev = t.node("GeometryNodeInputMeshEdgeVertices")
+    edge_points = t.node("GeometryNodeMeshToPoints", mode="EDGES")
+    t.link(skin, edge_points.inputs["Mesh"])
+    t.link(chosen, edge_points.inputs["Selection"])
+    # quads start at the origin so a fin vertex's position is its grid corner (an implicit field
+    # input ignores its default value, so the zero vector must be linked)
+    t.link(t.node("ShaderNodeCombineXYZ").outputs[0], edge_points.inputs["Position"])
+    fp = edge_points.outputs[0]
+    fp = _store(t, fp, "pelt_v1", ev.outputs["Vertex Index 1"], "INT", "POINT")
+    fp = _store(t, fp, "pelt_v2", ev.outputs["Vertex Index 2"], "INT", "POINT")
+    fp = _store(t, fp, "pelt_edge_length", t.vmath("DISTANCE", ev.outputs["Position 1"], ev.outputs["Position 2"], out="Value"), "FLOAT", "POINT")
+    rnd = t.node("FunctionNodeRandomValue", data_type="FLOAT")
+    fp = _store(t, fp, "pelt_u0", rnd.outputs[1], "FLOAT", "POINT")
+    grid = t.node("GeometryNodeMeshGrid", inputs={"Size X": 1.0, "Size Y": 1.0, "Vertices X": 2, "Vertices Y": 2})
+    finst = t.node("GeometryNodeInstanceOnPoints")
+    t.link(fp, finst.inputs["Points"])
+    t.link(grid.outputs["Mesh"], finst.inputs["Instance"])
+    freal = t.node("GeometryNodeRealizeInstances")
+    t.link(finst.outputs[0], freal.inputs["Geometry"])
+    fins = freal.outputs[0]
+    local = t.node("ShaderNodeSeparateXYZ")
+    t.link(t.node("GeometryNodeInputPosition").outputs[0], local.inputs[0])
+    gx = t.math("ADD", local.outputs["X"], 0.5)
+    gy = t.math("ADD", local.outputs["Y"], 0.5)
+    v1 = _named(t, "pelt_v1", "INT").outputs["Attribute"]
+    v2 = _named(t, "pelt_v2", "INT").outputs["Attribute"]
+    vi = _switch(t, "INT", t.math("GREATER_THAN", gx, 0.5), v1, v2)
+    base_pos = _sample(t, skin, t.node("GeometryNodeInputPosition").outputs[0], vi, "FLOAT_VECTOR")
+    n_at = _sample(t, skin, _named(t, A.BASE_NORMAL, "FLOAT_VECTOR").outputs["Attribute"], vi, "FLOAT_VECTOR")
+    l_at = _sample(t, skin, _named(t, "pelt_length").outputs["Attribute"], vi, "FLOAT")
+    tan_at = _sample(t, skin, _named(t, A.TANGENT, "FLOAT_VECTOR").outputs["Attribute"], vi, "FLOAT_VECTOR")
+    dens_at = _sample(t, skin, _named(t, A.DENSITY).outputs["Attribute"], vi, "FLOAT")
+    # attributes first: fields see the geometry entering their node, so gx, gy must be read before moving
+    fins = _store(t, fins, A.HEIGHT, gy, "FLOAT", "POINT")
+    fins = _store(t, fins, A.BASE_NORMAL, n_at, "FLOAT_VECTOR", "POINT")
+    fins = _store(t, fins, A.TANGENT, tan_at, "FLOAT_VECTOR", "POINT")
+    fins = _store(t, fins, A.DENSITY, dens_at, "FLOAT", "POINT")
+    u = t.math("ADD", _named(t, "pelt_u0").outputs["Attribute"],
+               t.math("MULTIPLY", gx, t.math("DIVIDE", _named(t, "pelt_edge_length").outputs["Attribute"], I["Tile Size"])))
+    fuv = t.node("ShaderNodeCombineXYZ")
+    t.link(u, fuv.inputs["X"])
+    t.link(gy, fuv.inputs["Y"])
+    fins = _store(t, fins, A.UV, fuv.outputs[0], "FLOAT2", "CORNER")
+    fins = _store(t, fins, A.KIND, A.KIND_FIN, "INT", "FACE")
+    up = t.vmath("SCALE", n_at, scale=t.math("MULTIPLY", t.math("MULTIPLY", I["Height"], l_at), gy))
+    fsp = t.node("GeometryNodeSetPosition")
+    t.link(fins, fsp.inputs["Geometry"])
+    t.link(t.vmath("ADD", base_pos, up), fsp.inputs["Position"])
+    fins = fsp.outputs[0]
+
+    join = t.node("GeometryNodeJoinGeometry")
+    t.link(fins, join.inputs[0])
+    t.link(shells, join.inputs[0])
+    out = join.outputs[0]
+    for name in ("pelt_length", "pelt_v1", "pelt_v2", "pelt_edge_length", "pelt_u0"):
+        rm = t.node("GeometryNodeRemoveAttribute")
+        t.link(out, rm.inputs["Geometry"])
+        rm.inputs["Name"].default_value = name
+        out = rm.outputs[0]
+    t.link(out, go.inputs["Geometry"])
+
+
+def wrapper_group(name: str, shell_materials, fin_material, slices: int):
+    """The fur object's own group: the shared coat, then its materials (evaluated meshes keep the
+    materials set in nodes, not the object's slots). Shell k of S samples slice ceil(h * slices) - 1,
+    packed four to an image, so the material index is that slice // 4."""
+    tree = bpy.data.node_groups.get(name) or bpy.data.node_groups.new(name, "GeometryNodeTree")
+    _declare(tree)
+    t = Tree(tree)
+    gi = t.node("NodeGroupInput")
+    go = t.node("NodeGroupOutput")
+    core = t.node("GeometryNodeGroup")
+    core.node_tree = core_group()
+    for item in INPUTS:
+        t.link(gi.outputs[item[0]], core.inputs[item[0]])
+    geo = core.outputs[0]
+    kind = _named(t, A.KIND, "INT").outputs["Attribute"]
+    is_shell = t.math("LESS_THAN", t.math("ABSOLUTE", t.math("SUBTRACT", kind, A.KIND_SHELL)), 0.5)
+    height = _named(t, A.HEIGHT).outputs["Attribute"]
+    face_height = t.node("GeometryNodeFieldOnDomain", data_type="FLOAT", domain="FACE")
+    t.link(height, face_height.inputs["Value"])
+    slice_index = t.math("MINIMUM", t.math("MAXIMUM", t.math("SUBTRACT", t.math("CEIL", t.math("MULTIPLY", face_height.outputs[0], float(slices)), ), 1.0), 0.0), float(slices - 1))
+    group = t.math("FLOOR", t.math("DIVIDE", t.math("ADD", slice_index, 0.5), float(A.SLICES_PER_IMAGE)))
+    for i, mat in enumerate(shell_materials):
+        sm = t.node("GeometryNodeSetMaterial")
+        t.link(geo, sm.inputs["Geometry"])
+        sel = t.math("MULTIPLY", is_shell, t.math("LESS_THAN", t.math("ABSOLUTE", t.math("SUBTRACT", group, float(i))), 0.5))
+        t.link(sel, sm.inputs["Selection"])
+        sm.inputs["Material"].default_value = mat
+        geo = sm.outputs[0]
+    sm = t.node("GeometryNodeSetMaterial")
+    t.link(geo, sm.inputs["Geometry"])
+    t.link(t.math("GREATER_THAN", kind, 1.5), sm.inputs["Selection"])
+    sm.inputs["Material"].default_value = fin_material
+    t.link(sm.outputs[0], go.inputs["Geometry"])
+    return tree
+
+
+def set_input(modifier, name, value):
+    """Set a modifier input by its interface name."""
+    item = modifier.node_group.interface.items_tree[name]
+    modifier[item.identifier] = value
+
+
+def get_input(modifier, name):
+    return modifier[modifier.node_group.interface.items_tree[name].identifier]
+
+
+def input_path(modifier, name) -> str:
+    return f'modifiers["{modifier.name}"]["{modifier.node_group.interface.items_tree[name].identifier}"]'

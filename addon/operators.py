@@ -1,0 +1,148 @@
+"""Operators: add, rebuild, remove and bake fur. Expected problems are reported, never raised."""
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
+
+from . import fur as F
+from .props import ROOT_PACKAGE, _presets
+
+
+def _prefs(context):
+    addon = context.preferences.addons.get(ROOT_PACKAGE)
+    return addon.preferences if addon else None
+
+
+def _coat(context):
+    obj = context.active_object
+    if obj is None:
+        return None
+    if obj.type == "MESH" and obj.pelt.is_fur:
+        return obj
+    return bpy.data.objects.get(F.fur_name(obj))
+
+
+class _Progress:
+    def __init__(self, context):
+        self.wm = context.window_manager
+
+    def __enter__(self):
+        self.wm.progress_begin(0, 1)
+        return self.wm.progress_update
+
+    def __exit__(self, *exc):
+        self.wm.progress_end()
+        return False
+
+
+class PELT_OT_add_fur(bpy.types.Operator):
+    """Grow shell-and-fin fur on the active mesh (or update the coat it has)"""
+
+    bl_idname = "pelt.add_fur"
+    bl_label = "Add Fur"
+    bl_options = {"REGISTER", "UNDO"}
+
+    preset: EnumProperty(name="Preset", items=_presets)
+    shells: IntProperty(name="Shells", default=0, min=0, max=256, description="Texture slices and manual shell count (0 = preset's)")
+    auto_shells: BoolProperty(name="Auto Shells", default=True)
+    max_shells: IntProperty(name="Max Shells", default=64, min=1, max=256)
+    height: FloatProperty(name="Height", default=0.0, min=0.0, subtype="DISTANCE", description="Fur height (0 = preset's)")
+    resolution: IntProperty(name="Resolution", default=0, min=0, max=4096, description="Texels a tile (0 = preset's)")
+    density: FloatProperty(name="Density", default=0.0, min=0.0, description="Hairs per unit area (0 = preset's)")
+    fins: BoolProperty(name="Fins", default=True)
+    silhouette_fins: BoolProperty(name="Silhouette Fins Only", default=True)
+    seed: IntProperty(name="Seed", default=0, min=0)
+
+    @classmethod
+    def poll(cls, context):
+        return context.mode == "OBJECT"
+
+    def execute(self, context):
+        overrides = {"auto_shells": self.auto_shells, "max_shells": self.max_shells, "fins": self.fins,
+                     "silhouette_fins": self.silhouette_fins, "seed": self.seed}
+        for key in ("shells", "height", "resolution", "density"):
+            value = getattr(self, key)
+            if value:
+                overrides["max_height" if key == "height" else key] = value
+        prefs = _prefs(context)
+        limit = prefs.vertex_limit if prefs else F.DEFAULT_VERTEX_LIMIT
+        surface = context.active_object
+        if surface is not None and surface.type == "MESH" and surface.pelt.is_fur:
+            surface = surface.pelt.surface
+        try:
+            with _Progress(context) as step:
+                fur = F.create(context, surface, preset=self.preset, overrides=overrides, vertex_limit=limit, progress=step)
+        except (F.PeltError, ValueError) as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Pelt: '{fur.name}' on '{surface.name}', textures {fur.pelt.texture_bytes / 2**20:.1f} MiB")
+        return {"FINISHED"}
+
+
+class PELT_OT_rebuild(bpy.types.Operator):
+    """Regenerate the active coat's textures and materials from its settings"""
+
+    bl_idname = "pelt.rebuild"
+    bl_label = "Rebuild Fur"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return _coat(context) is not None
+
+    def execute(self, context):
+        fur = _coat(context)
+        try:
+            with _Progress(context) as step:
+                F.build(context, fur, step)
+        except ValueError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        return {"FINISHED"}
+
+
+class PELT_OT_remove_fur(bpy.types.Operator):
+    """Delete the active coat and every image, material and node group it made"""
+
+    bl_idname = "pelt.remove_fur"
+    bl_label = "Remove Fur"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return _coat(context) is not None
+
+    def execute(self, context):
+        F.remove(_coat(context))
+        return {"FINISHED"}
+
+
+class PELT_OT_bake_to_mesh(bpy.types.Operator):
+    """Turn the active coat into a plain mesh (for export), keeping UVs, attributes and materials"""
+
+    bl_idname = "pelt.bake_to_mesh"
+    bl_label = "Bake Fur to Mesh"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return _coat(context) is not None
+
+    def execute(self, context):
+        mesh = F.bake_to_mesh(context, _coat(context))
+        self.report({"INFO"}, f"Pelt: baked {len(mesh.vertices):,} vertices")
+        return {"FINISHED"}
+
+
+class PELT_OT_refresh_lights(bpy.types.Operator):
+    """Pick up the scene's lights in every coat's sheen"""
+
+    bl_idname = "pelt.refresh_lights"
+    bl_label = "Refresh Fur Lights"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        F.refresh_lights(context.scene)
+        return {"FINISHED"}
+
+
+CLASSES = (PELT_OT_add_fur, PELT_OT_rebuild, PELT_OT_remove_fur, PELT_OT_bake_to_mesh, PELT_OT_refresh_lights)

@@ -1,0 +1,54 @@
+"""The Pelt panel in the Object properties."""
+
+import bpy
+
+from . import fur as F
+
+
+class PELT_PT_fur(bpy.types.Panel):
+    bl_label = "Pelt Fur"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "object"
+
+    @classmethod
+    def poll(cls, context):
+        return context.active_object is not None and context.active_object.type == "MESH"
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.active_object
+        coat = obj if obj.pelt.is_fur else bpy.data.objects.get(F.fur_name(obj))
+        if coat is None or not coat.pelt.is_fur:
+            layout.operator("pelt.add_fur", icon="OUTLINER_OB_CURVES")
+            return
+        s = coat.pelt
+        col = layout.column()
+        col.prop(s, "preset")
+        col.prop(s, "height")
+        row = col.row(align=True)
+        row.prop(s, "auto_shells")
+        row.prop(s, "shells")
+        if s.auto_shells:
+            row = col.row(align=True)
+            row.prop(s, "min_shells")
+            row.prop(s, "max_shells")
+            col.prop(s, "pixels_per_shell")
+        col.prop(s, "fins")
+        col.prop(s, "silhouette_fins")
+        col.prop_search(s, "density_mask", s.surface, "vertex_groups") if s.surface else None
+        col.prop_search(s, "length_map", s.surface, "vertex_groups") if s.surface else None
+        box = layout.box()
+        for key in ("root_color", "tip_color", "self_shadow", "sheen_strength", "shininess", "shell_fade_angle", "fin_fade_angle"):
+            box.prop(s, key)
+        box = layout.box()
+        for key in ("slices", "resolution", "density", "seed", "texture_lod"):
+            box.prop(s, key)
+        box.label(text=f"Textures: {s.texture_bytes / 2**20:.1f} MiB")
+        row = layout.row()
+        row.operator("pelt.rebuild", icon="FILE_REFRESH")
+        row.operator("pelt.bake_to_mesh")
+        row.operator("pelt.remove_fur", icon="X")
+
+
+CLASSES = (PELT_PT_fur,)

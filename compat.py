@@ -1,0 +1,23 @@
+"""Differences between the Blender lines Pelt supports (4.5 LTS and 5.0), in one place."""
+
+import bpy
+
+VERSION = bpy.app.version
+# EEVEE's engine id: EEVEE Next was renamed back to EEVEE in 5.0.
+EEVEE = "BLENDER_EEVEE" if VERSION >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+
+
+def is_eevee(engine: str) -> bool:
+    return engine in ("BLENDER_EEVEE", "BLENDER_EEVEE_NEXT")
+
+
+def set_dithered(material) -> None:
+    """Dithered transparency with transparent shadows (4.2+ keeps the old blend_method only as an alias)."""
+    material.surface_render_method = "DITHERED"
+    if hasattr(material, "use_transparent_shadow"):
+        material.use_transparent_shadow = True
+
+
+def image_pixels_set(image, flat) -> None:
+    image.pixels.foreach_set(flat)
+    image.update()

@@ -1,0 +1,1 @@
+"""Builders of Pelt's node materials (EEVEE first, Cycles compatible)."""

@@ -1,0 +1,62 @@
+"""A small helper that builds node trees from code: nodes by type, links by socket name or index."""
+
+from __future__ import annotations
+
+
+class Tree:
+    def __init__(self, tree, clear=True):
+        self.tree = tree
+        if clear:
+            tree.nodes.clear()
+        self.nodes = tree.nodes
+        self._x = 0
+
+    def node(self, kind: str, inputs: dict | None = None, **props):
+        n = self.nodes.new(kind)
+        n.location = (self._x, 0)
+        self._x += 180
+        for k, v in props.items():
+            setattr(n, k, v)
+        for k, v in (inputs or {}).items():
+            self.set(n.inputs[k], v)
+        return n
+
+    def set(self, socket, value):
+        """Link ``value`` into ``socket`` if it is a socket, else set its default value."""
+        if hasattr(value, "is_output"):
+            self.tree.links.new(value, socket)
+        else:
+            socket.default_value = value
+        return socket
+
+    def link(self, out, inp):
+        return self.tree.links.new(out, inp)
+
+    # shorthands for the ubiquitous math nodes; arguments are sockets or constants
+    def math(self, op, a, b=None, c=None, clamp=False):
+        n = self.node("ShaderNodeMath", operation=op, use_clamp=clamp)
+        for i, v in enumerate((a, b, c)):
+            if v is not None:
+                self.set(n.inputs[i], v)
+        return n.outputs[0]
+
+    def vmath(self, op, a, b=None, scale=None, out=0):
+        n = self.node("ShaderNodeVectorMath", operation=op)
+        self.set(n.inputs[0], a)
+        if b is not None:
+            self.set(n.inputs[1], b)
+        if scale is not None:
+            self.set(n.inputs["Scale"], scale)
+        return n.outputs[out]
+
+
+def interface(tree, sockets):
+    """(Re)declare a node group's interface: [(name, in_out, socket_type, props), …]."""
+    tree.interface.clear()
+    made = {}
+    for name, in_out, kind, props in sockets:
+        s = tree.interface.new_socket(name, in_out=in_out, socket_type=kind)
+        for k, v in props.items():
+            setattr(s, k, v)
+        made[name] = s
+    return made
