@@ -92,7 +92,7 @@ def _focal_driver(fur, mod, scene):
         var.targets[0].id_type = "SCENE"
         var.targets[0].id = scene
         var.targets[0].data_path = data_path
-    drv.expression = "lens / sensor * resx * pct / 100"
+    drv.expression = "lens * resx * pct / max(sensor * 100, 1e-6)"   # no camera: all 0, no division error
 
 
 def sync_geometry(fur):
@@ -236,25 +236,27 @@ def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFA
 
 
 def remove(fur):
-    """Delete a coat and everything it made; shared groups go when the last coat does."""
+    """Delete a coat and everything it made, users first; shared groups go when the last coat does."""
     owner = fur.name
-    names = list(fur.get("pelt_materials", []))
+    materials = list(fur.get("pelt_materials", []))
     mesh = fur.data
     bpy.data.objects.remove(fur)
     if mesh is not None and mesh.users == 0:
         bpy.data.meshes.remove(mesh)
-    for name in names:
-        if (m := bpy.data.materials.get(name)) is not None and m.users == 0:
-            bpy.data.materials.remove(m)
-    for name in (f"Pelt {owner}", f"Pelt Lights {owner}"):
-        if (g := bpy.data.node_groups.get(name)) is not None and g.users == 0:
-            bpy.data.node_groups.remove(g)
-    for im in [im for im in bpy.data.images if im.name.startswith(f"Pelt {owner} ")]:
-        if im.users == 0:
-            bpy.data.images.remove(im)
+
+    def drop(collection, name):
+        item = collection.get(name)
+        if item is not None and item.users == 0:
+            collection.remove(item)
+
+    drop(bpy.data.node_groups, f"Pelt {owner}")           # holds the materials
+    for name in materials:
+        drop(bpy.data.materials, name)                     # hold the images and the lights group
+    drop(bpy.data.node_groups, f"Pelt Lights {owner}")     # holds the lookup texture
+    for name in [im.name for im in bpy.data.images if im.name.startswith(f"Pelt {owner} ")]:
+        drop(bpy.data.images, name)
     for name in (G.CORE_NAME, M.SHADING_NAME):
-        if (g := bpy.data.node_groups.get(name)) is not None and g.users == 0:
-            bpy.data.node_groups.remove(g)
+        drop(bpy.data.node_groups, name)
 
 
 def coats(scene):
