@@ -8,7 +8,7 @@ from ..shaders import attributes as A
 from ..shaders.nodetree import Tree, interface
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 4  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 5  # bump when the tree changes: files made by older versions get rebuilt
 
 # The modifier's inputs, described once: (name, socket type, default, extra socket properties)
 INPUTS = [
@@ -206,17 +206,18 @@ def _build_core(t: Tree):
     chosen = _switch(t, "FLOAT", only_silhouette, 1.0, t.math("MAXIMUM", silhouette, boundary))
     chosen = t.math("MULTIPLY", chosen, I["Fins"])
 
+    # Edge data must be stored on the mesh's edges: on the point cloud the edge fields read nothing.
     ev = t.node("GeometryNodeInputMeshEdgeVertices")
+    edges = _store(t, skin, "pelt_v1", ev.outputs["Vertex Index 1"], "INT", "EDGE")
+    edges = _store(t, edges, "pelt_v2", ev.outputs["Vertex Index 2"], "INT", "EDGE")
+    edges = _store(t, edges, "pelt_edge_length", t.vmath("DISTANCE", ev.outputs["Position 1"], ev.outputs["Position 2"], out="Value"), "FLOAT", "EDGE")
     edge_points = t.node("GeometryNodeMeshToPoints", mode="EDGES")
-    t.link(skin, edge_points.inputs["Mesh"])
+    t.link(edges, edge_points.inputs["Mesh"])
     t.link(chosen, edge_points.inputs["Selection"])
     # quads start at the origin so a fin vertex's position is its grid corner (an implicit field
     # input ignores its default value, so the zero vector must be linked)
     t.link(t.node("ShaderNodeCombineXYZ").outputs[0], edge_points.inputs["Position"])
     fp = edge_points.outputs[0]
-    fp = _store(t, fp, "pelt_v1", ev.outputs["Vertex Index 1"], "INT", "POINT")
-    fp = _store(t, fp, "pelt_v2", ev.outputs["Vertex Index 2"], "INT", "POINT")
-    fp = _store(t, fp, "pelt_edge_length", t.vmath("DISTANCE", ev.outputs["Position 1"], ev.outputs["Position 2"], out="Value"), "FLOAT", "POINT")
     rnd = t.node("FunctionNodeRandomValue", data_type="FLOAT")
     fp = _store(t, fp, "pelt_u0", rnd.outputs[1], "FLOAT", "POINT")
     grid = t.node("GeometryNodeMeshGrid", inputs={"Size X": 1.0, "Size Y": 1.0, "Vertices X": 2, "Vertices Y": 2})

@@ -231,11 +231,18 @@ def _rasterise_shells(strands: Strands, params: FurParams):
 
 
 def _rasterise_fin(strands: Strands, params: FurParams):
-    """Strands rooted within one fur height of the fin's plane, seen from the side (x across, z up)."""
+    """Strands rooted within one optical depth of the fin's plane, seen from the side (x across, z up).
+
+    The slab is 1 / (density * mean root thickness) deep: looking through it a line of sight meets one
+    hair on average, so the fin's roots are about 1 - 1/e covered, as fur seen edge-on looks.
+    """
     res = params.resolution
     rows = fin_height_texels(params)
     scale = res / params.tile_size
-    depth = min(params.tile_size, max(params.max_height, params.tile_size / res))
+    from .params import SPECS
+    thickness = params.thickness_base.mean_hint(SPECS["thickness_base"])
+    optical = 1.0 / max(params.density * thickness, 1e-300)
+    depth = min(params.tile_size, max(optical, params.tile_size / res))
     near = np.flatnonzero(strands.root[:, 1] < depth)
     brightness = 1.0 - params.color_variation * strands.shade
     heights = (np.arange(rows) + 0.5) / rows * params.max_height

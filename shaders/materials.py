@@ -11,7 +11,7 @@ from . import attributes as A
 from .nodetree import Tree, interface
 
 SHADING_NAME = "Pelt Fur Shading"
-SHADING_VERSION = 3
+SHADING_VERSION = 4
 
 # Material parameters, described once: (group input, property name, default)
 SETTINGS = [
@@ -72,6 +72,8 @@ def shading_group():
     color = t.vmath("SCALE", lerp.outputs[2], scale=dim)
     diffuse = t.node("ShaderNodeBsdfDiffuse")
     t.link(color, diffuse.inputs["Color"])
+    # shade with the skin's normal: a fin card lit by its own normal would flash as it turns to the light
+    t.link(t.vmath("NORMALIZE", I["Base Normal"]), diffuse.inputs["Normal"])
     # 1 / pi as in a diffuse BSDF, so a sun of strength E gives sheen and diffuse on the same scale
     sheen = t.vmath("SCALE", I["Sheen"], scale=t.math("MULTIPLY", t.math("MULTIPLY", I["Sheen Strength"], 1.0 / math.pi), shade.outputs["Result"]))
     emit = t.node("ShaderNodeEmission")

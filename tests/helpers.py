@@ -78,7 +78,7 @@ def render_image(scene, size=64, samples=4, engine="EEVEE"):
     for o in scene.objects:
         if o.type == "MESH" and o.pelt.is_fur:
             o.visible_shadow = False
-    path = os.path.join(tempfile.mkdtemp(), "r.png")
+    path = os.environ.get("PELT_RENDER_TO") or os.path.join(tempfile.mkdtemp(), "r.png")
     scene.render.filepath = path
     scene.render.image_settings.file_format = "PNG"
     bpy.ops.render.render(write_still=True)
