@@ -12,8 +12,8 @@ demo:
 test:
 	@set -e; for line in $(LINES); do $(MAKE) --no-print-directory test-$$line; done
 
-test-%:
-	@venv=$$(scripts/setup.sh $*) && echo "== Blender $* ==" && $$venv/bin/python -m pytest -q tests
+test-5.0 test-4.5:
+	@line=$(@:test-%=%); venv=$$(scripts/setup.sh $$line) && echo "== Blender $$line ==" && $$venv/bin/python -m pytest -q tests
 
 build:
 	@scripts/build.sh 5.0

@@ -1,0 +1,160 @@
+"""What the live coat costs, as ratios measured in one run (the bpy module, Pelt installed from its zip).
+
+    python benchmarks/geometry_speed.py [--quick] [--no-render]
+
+1. Evaluating 32 shells + fins on a ~100 000-vertex surface against Blender's Array modifier making
+   the same vertex count (target: <= 1.5x).
+2. Re-evaluation after changing the shell count or the height (target: well under a second).
+3. What "model only what the scene requires" saves, camera near and far: vertices, evaluation time and
+   the image difference against the full coat (every edge finned, the maximum shell count).
+4. Texture memory of the bear preset.
+"""
+
+import argparse
+import glob
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="pelt-bench-"))
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def install():
+    import importlib
+    tool = next(f for p in sys.path for f in glob.glob(os.path.join(p, "bpy", "*", "scripts", "addons_core", "bl_pkg", "cli", "blender_ext.py")))
+    dist = Path(tempfile.mkdtemp())
+    subprocess.run([sys.executable, tool, "build", "--source-dir", str(ROOT), "--output-dir", str(dist)], check=True, capture_output=True)
+    bpy.ops.extensions.package_install_files(filepath=str(next(dist.glob("*.zip"))), repo="user_default", enable_on_install=True)
+    return importlib.import_module("bl_ext.user_default.pelt")
+
+
+def evaluate(obj, repeat=3):
+    """Median seconds to re-evaluate ``obj`` and its vertex count."""
+    dg = bpy.context.evaluated_depsgraph_get()
+    times = []
+    for _ in range(repeat):
+        obj.update_tag()
+        t = time.perf_counter()
+        dg.update()
+        n = len(obj.evaluated_get(dg).data.vertices)
+        times.append(time.perf_counter() - t)
+    return float(np.median(times)), n
+
+
+def surface(segments, rings):
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=rings)
+    s = bpy.context.active_object
+    bpy.ops.object.shade_smooth()
+    return s
+
+
+def add_fur(s, **kw):
+    bpy.context.view_layer.objects.active = s
+    kw.setdefault("preset", "bear")
+    kw.setdefault("resolution", 128)
+    assert bpy.ops.pelt.add_fur(**kw) == {"FINISHED"}
+    return bpy.data.objects[f"{s.name} Fur"]
+
+
+def render(scene, size):
+    path = os.path.join(tempfile.mkdtemp(), "r.png")
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    img = bpy.data.images.load(path)
+    px = np.empty(size * size * 4, np.float32)
+    img.pixels.foreach_get(px)
+    bpy.data.images.remove(img)
+    return px.reshape(size, size, 4)[..., :3]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="a 25 000-vertex surface")
+    ap.add_argument("--no-render", action="store_true", help="skip the image differences")
+    args = ap.parse_args(argv)
+    pelt = install()
+    bpy.ops.wm.read_homefile(use_empty=True)
+    seg, rings = (200, 125) if args.quick else (400, 250)
+
+    # 1. the coat against the Array modifier at the same vertex count
+    s = surface(seg, rings)
+    fur = add_fur(s, shells=32, auto_shells=False)   # no camera in the scene: fins on every edge
+    t_fur, n_fur = evaluate(fur)
+    base = len(s.data.vertices)
+    arr = bpy.data.objects.new("Arrayed", s.data.copy())
+    bpy.context.collection.objects.link(arr)
+    mod = arr.modifiers.new("Array", "ARRAY")
+    mod.count = math.ceil(n_fur / base)
+    mod.use_relative_offset = False
+    t_arr, n_arr = evaluate(arr)
+    arr.hide_viewport = True
+    print(f"surface {base} vertices, {len(s.data.edges)} edges")
+    print(f"1. 32 shells + fins: {n_fur} vertices in {t_fur:.3f} s; Array modifier: {n_arr} vertices in {t_arr:.3f} s")
+    print(f"   ratio {t_fur / t_arr * n_arr / n_fur:.2f} per vertex, {t_fur / t_arr:.2f} raw   (target <= 1.5)")
+
+    # 2. live tweaks
+    dg = bpy.context.evaluated_depsgraph_get()
+    for label, change in (("shell count 32 -> 24", lambda: setattr(fur.pelt, "shells", 24)),
+                          ("height 0.08 -> 0.12", lambda: setattr(fur.pelt, "height", 0.12))):
+        t = time.perf_counter()
+        change()
+        dg.update()
+        len(fur.evaluated_get(dg).data.vertices)
+        print(f"2. {label}: re-evaluated in {time.perf_counter() - t:.3f} s   (target: well under 1 s)")
+    fur.pelt.shells, fur.pelt.height = 32, 0.08
+
+    # 4. texture memory of the bear preset as baked
+    bpy.ops.wm.read_homefile(use_empty=True)
+    small = surface(32, 16)
+    bear = add_fur(small, resolution=512)
+    print(f"4. bear preset textures ({bear.pelt.slices} slices at {bear.pelt.resolution}^2): "
+          f"{bear.pelt.texture_bytes:,} bytes ({bear.pelt.texture_bytes / 2**20:.2f} MiB) before GPU mip maps")
+
+    # 3. what auto shells and silhouette fins save
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    s = surface(seg // 4, rings // 4)
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    scene.collection.objects.link(sun)
+    sun.rotation_euler = (0.8, 0.2, 0.4)
+    fur = add_fur(s, resolution=256, max_shells=64)
+    fur.visible_shadow = False
+    size = 96
+    scene.render.resolution_x = scene.render.resolution_y = size
+    scene.render.engine = pelt.compat.EEVEE
+    scene.eevee.taa_render_samples = 8
+    print(f"3. {len(s.data.vertices)}-vertex sphere, {size}^2 EEVEE renders, full coat = 64 shells and fins on every edge")
+    for label, distance in (("near", 3.0), ("far", 14.0)):
+        cam.location = (0, -distance, 0)
+        cam.rotation_euler = (math.pi / 2, 0, 0)
+        cam.data.lens = 50
+        rows = {}
+        for mode in ("full", "auto shells", "silhouette fins", "both"):
+            fur.pelt.auto_shells = mode in ("auto shells", "both")
+            fur.pelt.silhouette_fins = mode in ("silhouette fins", "both")
+            fur.pelt.shells = 64
+            t, n = evaluate(fur)
+            img = None if args.no_render else render(scene, size)
+            rows[mode] = (t, n, img)
+        full = rows["full"]
+        for mode, (t, n, img) in rows.items():
+            diff = "" if img is None else f", mean |image - full| {np.abs(img - full[2]).mean():.4f}"
+            print(f"   {label:>4} {mode:>15}: {n:>8} vertices ({n / full[1]:.0%}), {t:.3f} s ({t / full[0]:.0%}){diff}")
+    return 0
+
+
+if __name__ == "__main__":
+    code = main()
+    sys.stdout.flush()
+    os._exit(code)
