@@ -8,7 +8,7 @@ from ..shaders import attributes as A
 from ..shaders.nodetree import Tree, interface
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 5  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 6  # bump when the tree changes: files made by older versions get rebuilt
 
 # The modifier's inputs, described once: (name, socket type, default, extra socket properties)
 INPUTS = [
@@ -28,6 +28,7 @@ INPUTS = [
     ("UV Map", "NodeSocketString", "UVMap", {}),
     ("UV Scale", "NodeSocketFloat", 1.0, {"min_value": 0.0, "description": "Texture tiles per UV unit"}),
     ("Tile Size", "NodeSocketFloat", 0.25, {"min_value": 1e-6, "subtype": "DISTANCE", "description": "Side of one texture tile on the surface"}),
+    ("Texture Slices", "NodeSocketInt", 32, {"min_value": 1, "max_value": 256, "description": "Slices in the baked shell textures"}),
     ("Tilt", "NodeSocketFloat", 0.35, {"subtype": "ANGLE", "description": "Lean of the hair tangent towards the comb direction"}),
     ("Comb", "NodeSocketVector", (0.0, 0.0, -1.0), {"description": "Direction hair is combed towards (object space)"}),
 ]
@@ -175,10 +176,17 @@ def _build_core(t: Tree):
     inst = t.node("GeometryNodeInstanceOnPoints")
     t.link(points.outputs[0], inst.inputs["Points"])
     t.link(skin, inst.inputs["Instance"])
-    shells = _store(t, inst.outputs[0], A.SHELL, t.node("GeometryNodeInputIndex").outputs[0], "INT", "INSTANCE")
+    index = t.node("GeometryNodeInputIndex").outputs[0]
+    shells = _store(t, inst.outputs[0], A.SHELL, index, "INT", "INSTANCE")
+    # which image (four slices each) this shell samples: slice ceil(h * slices) - 1, per instance
+    slices = I["Texture Slices"]
+    inst_h = t.math("DIVIDE", t.math("ADD", index, 1.0), count)
+    slice_index = t.math("MINIMUM", t.math("MAXIMUM", t.math("SUBTRACT", t.math("CEIL", t.math("MULTIPLY", inst_h, slices)), 1.0), 0.0),
+                         t.math("SUBTRACT", slices, 1.0))
+    shells = _store(t, shells, A.GROUP, t.math("FLOOR", t.math("DIVIDE", t.math("ADD", slice_index, 0.5), float(A.SLICES_PER_IMAGE))), "INT", "INSTANCE")
     real = t.node("GeometryNodeRealizeInstances")
     t.link(shells, real.inputs["Geometry"])
-    shells = real.outputs[0]
+    shells = _store(t, real.outputs[0], A.GROUP, _named(t, A.GROUP, "INT").outputs["Attribute"], "INT", "FACE")
     shell_index = _named(t, A.SHELL, "INT").outputs["Attribute"]
     h = t.math("DIVIDE", t.math("ADD", shell_index, 1.0), count)
     base_normal = _named(t, A.BASE_NORMAL, "FLOAT_VECTOR").outputs["Attribute"]
@@ -207,61 +215,49 @@ def _build_core(t: Tree):
     chosen = t.math("MULTIPLY", chosen, I["Fins"])
 
     # Edge data must be stored on the mesh's edges: on the point cloud the edge fields read nothing.
-    ev = t.node("GeometryNodeInputMeshEdgeVertices")
-    edges = _store(t, skin, "pelt_v1", ev.outputs["Vertex Index 1"], "INT", "EDGE")
-    edges = _store(t, edges, "pelt_v2", ev.outputs["Vertex Index 2"], "INT", "EDGE")
-    edges = _store(t, edges, "pelt_edge_length", t.vmath("DISTANCE", ev.outputs["Position 1"], ev.outputs["Position 2"], out="Value"), "FLOAT", "EDGE")
-    edge_points = t.node("GeometryNodeMeshToPoints", mode="EDGES")
-    t.link(edges, edge_points.inputs["Mesh"])
-    t.link(chosen, edge_points.inputs["Selection"])
-    # quads start at the origin so a fin vertex's position is its grid corner (an implicit field
-    # input ignores its default value, so the zero vector must be linked)
-    t.link(t.node("ShaderNodeCombineXYZ").outputs[0], edge_points.inputs["Position"])
-    fp = edge_points.outputs[0]
+    # Extrude the chosen edges along the vertices' averaged normals: one native pass, fins sharing their
+    # vertices the way the skin does (far cheaper than a quad instance per edge).
+    fin_src = _store(t, skin, "pelt_base_pos", t.node("GeometryNodeInputPosition").outputs[0], "FLOAT_VECTOR", "POINT")
+    extrude = t.node("GeometryNodeExtrudeMesh", mode="EDGES")
+    t.link(fin_src, extrude.inputs["Mesh"])
+    t.link(chosen, extrude.inputs["Selection"])
+    fin_lift = t.math("MULTIPLY", I["Height"], _named(t, "pelt_length").outputs["Attribute"])
+    t.link(t.vmath("SCALE", _named(t, A.BASE_NORMAL, "FLOAT_VECTOR").outputs["Attribute"], scale=fin_lift), extrude.inputs["Offset"])
+    extrude.inputs["Offset Scale"].default_value = 1.0
+    fins = _store(t, extrude.outputs["Mesh"], A.HEIGHT, extrude.outputs["Top"], "FLOAT", "POINT")
+    fins = _store(t, fins, A.KIND, A.KIND_FIN, "INT", "FACE", selection=extrude.outputs["Side"])
+    # keep only the fin quads: drop the skin's faces, then the vertices no fin uses
+    fin_kind = _named(t, A.KIND, "INT").outputs["Attribute"]
+    fins = _delete(t, fins, t.math("LESS_THAN", fin_kind, 1.5), "FACE", "ONLY_FACE")
+    fins = _delete(t, fins, t.math("LESS_THAN", t.node("GeometryNodeInputMeshVertexNeighbors").outputs["Face Count"], 0.5), "POINT")
+    # UVs: v up the fin (0 at the skin), u along the edge in tiles from the face's first corner.
+    # The quad's diagonal corners 0 and 2 always sit on the edge's two different skin vertices.
+    base_pos = _named(t, "pelt_base_pos", "FLOAT_VECTOR").outputs["Attribute"]
+    face = t.node("GeometryNodeFaceOfCorner").outputs["Face Index"]
+
+    def corner_base(sort):
+        corners = t.node("GeometryNodeCornersOfFace")
+        t.link(face, corners.inputs["Face Index"])
+        corners.inputs["Sort Index"].default_value = sort
+        vert = t.node("GeometryNodeVertexOfCorner")
+        t.link(corners.outputs["Corner Index"], vert.inputs["Corner Index"])
+        return _sample(t, fins, base_pos, vert.outputs["Vertex Index"], "FLOAT_VECTOR")
+
+    p0 = corner_base(0)
+    along = t.vmath("SUBTRACT", corner_base(2), p0)
+    u = t.math("DIVIDE", t.vmath("DOT_PRODUCT", t.vmath("SUBTRACT", base_pos, p0), t.vmath("NORMALIZE", along), out="Value"), I["Tile Size"])
     rnd = t.node("FunctionNodeRandomValue", data_type="FLOAT")
-    fp = _store(t, fp, "pelt_u0", rnd.outputs[1], "FLOAT", "POINT")
-    grid = t.node("GeometryNodeMeshGrid", inputs={"Size X": 1.0, "Size Y": 1.0, "Vertices X": 2, "Vertices Y": 2})
-    finst = t.node("GeometryNodeInstanceOnPoints")
-    t.link(fp, finst.inputs["Points"])
-    t.link(grid.outputs["Mesh"], finst.inputs["Instance"])
-    freal = t.node("GeometryNodeRealizeInstances")
-    t.link(finst.outputs[0], freal.inputs["Geometry"])
-    fins = freal.outputs[0]
-    local = t.node("ShaderNodeSeparateXYZ")
-    t.link(t.node("GeometryNodeInputPosition").outputs[0], local.inputs[0])
-    gx = t.math("ADD", local.outputs["X"], 0.5)
-    gy = t.math("ADD", local.outputs["Y"], 0.5)
-    v1 = _named(t, "pelt_v1", "INT").outputs["Attribute"]
-    v2 = _named(t, "pelt_v2", "INT").outputs["Attribute"]
-    vi = _switch(t, "INT", t.math("GREATER_THAN", gx, 0.5), v1, v2)
-    base_pos = _sample(t, skin, t.node("GeometryNodeInputPosition").outputs[0], vi, "FLOAT_VECTOR")
-    n_at = _sample(t, skin, _named(t, A.BASE_NORMAL, "FLOAT_VECTOR").outputs["Attribute"], vi, "FLOAT_VECTOR")
-    l_at = _sample(t, skin, _named(t, "pelt_length").outputs["Attribute"], vi, "FLOAT")
-    tan_at = _sample(t, skin, _named(t, A.TANGENT, "FLOAT_VECTOR").outputs["Attribute"], vi, "FLOAT_VECTOR")
-    dens_at = _sample(t, skin, _named(t, A.DENSITY).outputs["Attribute"], vi, "FLOAT")
-    # attributes first: fields see the geometry entering their node, so gx, gy must be read before moving
-    fins = _store(t, fins, A.HEIGHT, gy, "FLOAT", "POINT")
-    fins = _store(t, fins, A.BASE_NORMAL, n_at, "FLOAT_VECTOR", "POINT")
-    fins = _store(t, fins, A.TANGENT, tan_at, "FLOAT_VECTOR", "POINT")
-    fins = _store(t, fins, A.DENSITY, dens_at, "FLOAT", "POINT")
-    u = t.math("ADD", _named(t, "pelt_u0").outputs["Attribute"],
-               t.math("MULTIPLY", gx, t.math("DIVIDE", _named(t, "pelt_edge_length").outputs["Attribute"], I["Tile Size"])))
+    t.link(face, rnd.inputs["ID"])
     fuv = t.node("ShaderNodeCombineXYZ")
-    t.link(u, fuv.inputs["X"])
-    t.link(gy, fuv.inputs["Y"])
+    t.link(t.math("ADD", u, rnd.outputs[1]), fuv.inputs["X"])
+    t.link(_named(t, A.HEIGHT).outputs["Attribute"], fuv.inputs["Y"])
     fins = _store(t, fins, A.UV, fuv.outputs[0], "FLOAT2", "CORNER")
-    fins = _store(t, fins, A.KIND, A.KIND_FIN, "INT", "FACE")
-    up = t.vmath("SCALE", n_at, scale=t.math("MULTIPLY", t.math("MULTIPLY", I["Height"], l_at), gy))
-    fsp = t.node("GeometryNodeSetPosition")
-    t.link(fins, fsp.inputs["Geometry"])
-    t.link(t.vmath("ADD", base_pos, up), fsp.inputs["Position"])
-    fins = fsp.outputs[0]
 
     join = t.node("GeometryNodeJoinGeometry")
     t.link(fins, join.inputs[0])
     t.link(shells, join.inputs[0])
     out = join.outputs[0]
-    for name in ("pelt_length", "pelt_v1", "pelt_v2", "pelt_edge_length", "pelt_u0"):
+    for name in ("pelt_length", "pelt_base_pos"):
         rm = t.node("GeometryNodeRemoveAttribute")
         t.link(out, rm.inputs["Geometry"])
         rm.inputs["Name"].default_value = name
@@ -271,8 +267,7 @@ def _build_core(t: Tree):
 
 def wrapper_group(name: str, shell_materials, fin_material, slices: int):
     """The fur object's own group: the shared coat, then its materials (evaluated meshes keep the
-    materials set in nodes, not the object's slots). Shell k of S samples slice ceil(h * slices) - 1,
-    packed four to an image, so the material index is that slice // 4."""
+    materials set in nodes, not the object's slots), picked by the shell's image group."""
     tree = bpy.data.node_groups.get(name) or bpy.data.node_groups.new(name, "GeometryNodeTree")
     _declare(tree)
     t = Tree(tree)
@@ -281,20 +276,17 @@ def wrapper_group(name: str, shell_materials, fin_material, slices: int):
     core = t.node("GeometryNodeGroup")
     core.node_tree = core_group()
     for item in INPUTS:
-        t.link(gi.outputs[item[0]], core.inputs[item[0]])
+        if item[0] != "Texture Slices":   # fixed by the bake this wrapper was built for
+            t.link(gi.outputs[item[0]], core.inputs[item[0]])
+    core.inputs["Texture Slices"].default_value = slices
     geo = core.outputs[0]
     kind = _named(t, A.KIND, "INT").outputs["Attribute"]
-    is_shell = t.math("LESS_THAN", t.math("ABSOLUTE", t.math("SUBTRACT", kind, A.KIND_SHELL)), 0.5)
-    height = _named(t, A.HEIGHT).outputs["Attribute"]
-    face_height = t.node("GeometryNodeFieldOnDomain", data_type="FLOAT", domain="FACE")
-    t.link(height, face_height.inputs["Value"])
-    slice_index = t.math("MINIMUM", t.math("MAXIMUM", t.math("SUBTRACT", t.math("CEIL", t.math("MULTIPLY", face_height.outputs[0], float(slices)), ), 1.0), 0.0), float(slices - 1))
-    group = t.math("FLOOR", t.math("DIVIDE", t.math("ADD", slice_index, 0.5), float(A.SLICES_PER_IMAGE)))
+    group = _named(t, A.GROUP, "INT").outputs["Attribute"]
+    is_shell = t.math("COMPARE", kind, A.KIND_SHELL, 0.5)
     for i, mat in enumerate(shell_materials):
         sm = t.node("GeometryNodeSetMaterial")
         t.link(geo, sm.inputs["Geometry"])
-        sel = t.math("MULTIPLY", is_shell, t.math("LESS_THAN", t.math("ABSOLUTE", t.math("SUBTRACT", group, float(i))), 0.5))
-        t.link(sel, sm.inputs["Selection"])
+        t.link(t.math("MULTIPLY", is_shell, t.math("COMPARE", group, float(i), 0.5)), sm.inputs["Selection"])
         sm.inputs["Material"].default_value = mat
         geo = sm.outputs[0]
     sm = t.node("GeometryNodeSetMaterial")

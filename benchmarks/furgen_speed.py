@@ -72,10 +72,18 @@ def main(argv=None):
                 per = t / (shells * p.strand_count) * 1e6
                 rows.append((shells, res, p.strand_count, t, b, per))
                 print(f"{shells:>6} {res:>5} {p.strand_count:>7} {t:>8.3f} {b:>8.4f} {t / b:>6.1f} {per:>16.3f}")
-    # linear in shells x hairs: time per (shell x hair) should stay flat at a fixed resolution
-    for res in res_grid:
-        per = [r[5] for r in rows if r[1] == res]
-        print(f"res {res}: time per shell*hair spans {min(per):.3f} to {max(per):.3f} us (x{max(per) / min(per):.1f})")
+    # Cost model: t = a + b * shells * hairs + c * shells * texels. If the work were shells x texels x
+    # hairs (every hair touching every texel), this fit would leave large residuals.
+    r = np.array([(row[0] * row[2], row[0] * row[1] ** 2, row[3]) for row in rows], dtype=np.float64)
+    design = np.column_stack([np.ones(len(r)), r[:, 0], r[:, 1]])
+    coef, *_ = np.linalg.lstsq(design, r[:, 2], rcond=None)
+    fit = design @ coef
+    r2 = 1 - ((r[:, 2] - fit) ** 2).sum() / ((r[:, 2] - r[:, 2].mean()) ** 2).sum()
+    cubic = np.column_stack([design, r[:, 0] * np.array([row[1] ** 2 for row in rows], dtype=np.float64)])
+    coef3, *_ = np.linalg.lstsq(cubic, r[:, 2], rcond=None)
+    share = coef3[3] * cubic[:, 3] / r[:, 2]
+    print(f"fit t = {coef[0]:.3f} s + {coef[1] * 1e9:.1f} ns * shells*hairs + {coef[2] * 1e9:.2f} ns * shells*texels: R^2 = {r2:.3f}")
+    print(f"a shells*texels*hairs term would explain at most {np.abs(share).max():.1%} of any run's time")
     return 0
 
 

@@ -24,5 +24,6 @@ def uv_density(positions: np.ndarray, triangles: np.ndarray, uvs: np.ndarray) ->
 
 
 def coat_vertex_count(vertices: int, edges: int, shells: int, fins: bool = True) -> int:
-    """Vertices of a full coat: every shell copies the skin, every fin is its own quad."""
-    return int(vertices) * int(shells) + (4 * int(edges) if fins else 0)
+    """Vertices of a full coat: every shell copies the skin; fins on every edge share vertices as the
+    skin does, adding each skin vertex and its lifted copy (``edges`` is kept for callers' clarity)."""
+    return int(vertices) * int(shells) + (2 * int(vertices) if fins else 0)

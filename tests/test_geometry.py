@@ -66,8 +66,9 @@ def test_shells_sit_at_exact_heights_along_normals():
     h = attribute(me, A.HEIGHT)[is_shell].reshape(8, V)
     np.testing.assert_array_equal(h[:, 0], (np.arange(8) + 1) / np.float32(8))
     kind = attribute(me, A.KIND)
-    # documented counts: S copies of the skin, and without a camera one quad per edge
-    assert len(me.vertices) == 8 * V + 4 * len(base.edges)
+    # documented counts: S copies of the skin and, without a camera, a quad on every edge; fins share
+    # their vertices as the skin does, so they add each skin vertex and its lifted copy
+    assert len(me.vertices) == 8 * V + 2 * V
     assert (kind == A.KIND_SHELL).sum() == 8 * len(base.polygons)
     assert (kind == A.KIND_FIN).sum() == len(base.edges)
     for name in (A.TANGENT, A.BASE_NORMAL, A.UV, A.DENSITY):
@@ -201,8 +202,12 @@ def test_fins_only_near_silhouette_with_a_camera():
     edges = len(s.data.edges)
     assert 0 < fins < 0.6 * edges
     # fins stand where the skin turns edge-on: base normals of fin vertices are near perpendicular to the view
-    fin_pts = attribute(me, A.HEIGHT)[attribute(me, A.SHELL_COUNT) == 0]
-    assert len(fin_pts) == 4 * fins
+    on_fin = attribute(me, A.SHELL_COUNT) == 0
+    assert 0 < on_fin.sum() <= 4 * fins and set(np.unique(attribute(me, A.HEIGHT)[on_fin])) == {0.0, 1.0}
+    view = positions(me)[on_fin] - np.array(cam.location)
+    view /= np.linalg.norm(view, axis=1, keepdims=True)
+    facing = np.abs((attribute(me, A.BASE_NORMAL)[on_fin] * view).sum(1))
+    assert np.quantile(facing, 0.9) < 0.5   # edge-on to the camera, within the margin
     fur.pelt.silhouette_fins = False
     assert (attribute(evaluated(fur), A.KIND) == A.KIND_FIN).sum() == edges
     fur.pelt.fins = False
@@ -261,7 +266,7 @@ def test_extremes_give_finite_geometry(case):
         shell = attribute(me, A.SHELL_COUNT) > 0
         np.testing.assert_allclose(pos[shell].reshape(3, -1, 3), np.broadcast_to(positions(evaluated(obj)), (3, len(obj.data.vertices), 3)), atol=1e-7)
     if case == "loose vertices and edges":
-        assert (attribute(me, A.KIND) == A.KIND_SHELL).sum() == 4 and len(pos) == 4 * 4 + 4 * 4
+        assert (attribute(me, A.KIND) == A.KIND_SHELL).sum() == 4 and len(pos) == 4 * 4 + 2 * 4
 
 
 @pytest.mark.parametrize("what", ["camera", "empty mesh", "nothing selected"])
