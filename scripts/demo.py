@@ -30,6 +30,7 @@ def parse(argv):
     ap.add_argument("--frames", type=int, default=0, help="render a head turn of N frames instead of a still")
     ap.add_argument("--out", type=Path, default=ROOT / "out", help="output folder (default out/)")
     ap.add_argument("--no-fur", action="store_true", help="render the bare body (for comparisons)")
+    ap.add_argument("--transparent", action="store_true", help="no ground, transparent background (for measuring coverage)")
     return ap.parse_args(argv)
 
 
@@ -79,9 +80,9 @@ def build_bear():
     parts = [  # (x, y, z, radius, stretch x, y, z)
         (0, 0, 0.95, 0.72, 1.0, 0.9, 1.15),       # body
         (0, -0.05, 1.95, 0.52, 1.0, 0.95, 0.95),  # head
-        (0, -0.48, 1.85, 0.22, 1.0, 1.2, 0.8),    # snout
-        (-0.36, 0.0, 2.38, 0.16, 1, 0.6, 1),      # ears
-        (0.36, 0.0, 2.38, 0.16, 1, 0.6, 1),
+        (0, -0.42, 1.84, 0.27, 1.0, 1.1, 0.8),    # snout
+        (-0.3, 0.04, 2.14, 0.22, 1, 0.6, 1),      # ears
+        (0.3, 0.04, 2.14, 0.22, 1, 0.6, 1),
         (-0.62, -0.15, 1.15, 0.26, 1.0, 1.0, 1.6),  # arms
         (0.62, -0.15, 1.15, 0.26, 1.0, 1.0, 1.6),
         (-0.34, -0.2, 0.25, 0.3, 1.0, 1.2, 1.0),    # legs
@@ -107,8 +108,9 @@ def build_bear():
     co = np.empty(len(mesh.vertices) * 3, np.float32)
     mesh.vertices.foreach_get("co", co)
     p = co.reshape(-1, 3)[loops]
-    u = np.arctan2(p[:, 0], -p[:, 1]) / (2 * np.pi) + 0.5
-    v = p[:, 2] / 2.6
+    # in surface units (a 0.7 mean radius around, height up) so texels come out about square on the body
+    u = (np.arctan2(p[:, 0], -p[:, 1]) / (2 * np.pi) + 0.5)
+    v = p[:, 2] / (2 * np.pi * 0.7)
     starts = np.empty(len(mesh.polygons), np.int32)
     mesh.polygons.foreach_get("loop_start", starts)
     face = np.repeat(np.arange(len(starts)), np.diff(np.append(starts, len(loops))))
@@ -150,12 +152,14 @@ def build_bear():
 
 
 def animate_head(rig, frames):
+    """A still looks a little towards the camera; frames turn the head from one side to the other."""
     import bpy
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = 1, max(frames, 1)
     bone = rig.pose.bones["head"]
     bone.rotation_mode = "XYZ"
-    for frame, angle in ((1, -35.0), (max(frames, 2), 35.0)):
+    keys = ((1, 20.0),) if frames <= 0 else ((1, -35.0), (max(frames, 2), 35.0))
+    for frame, angle in keys:
         bone.rotation_euler = (0.0, math.radians(angle), 0.0)   # about the bone's axis: the neck turns
         bone.keyframe_insert("rotation_euler", frame=frame)
 
@@ -166,15 +170,16 @@ def stage(args, pelt):
     cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     scene.collection.objects.link(cam)
     scene.camera = cam
-    cam.location = (1.9, -5.2, 2.1)
-    cam.rotation_euler = (math.radians(84), 0, math.radians(20))
-    cam.data.lens = 50
+    from mathutils import Vector
+    cam.location = (1.7, -4.6, 1.95)
+    cam.rotation_euler = (Vector((0, 0, 1.3)) - cam.location).to_track_quat("-Z", "Y").to_euler()
+    cam.data.lens = 55
     key = bpy.data.objects.new("Key", bpy.data.lights.new("Key", "SUN"))
-    key.data.energy = 3.5
+    key.data.energy = 3.0
     key.data.angle = math.radians(4)
     key.rotation_euler = (math.radians(50), math.radians(-10), math.radians(-35))
     rim = bpy.data.objects.new("Rim", bpy.data.lights.new("Rim", "SUN"))
-    rim.data.energy = 4.0
+    rim.data.energy = 1.5
     rim.data.color = (0.85, 0.9, 1.0)
     rim.rotation_euler = (math.radians(-65), math.radians(0), math.radians(-20))
     for light in (key, rim):
@@ -182,13 +187,16 @@ def stage(args, pelt):
     bpy.ops.mesh.primitive_plane_add(size=12, location=(0, 0, -0.05))
     ground = bpy.context.active_object
     ground.name = "Ground"
-    ground.data.materials.append(material("Ground", (0.25, 0.27, 0.22), 0.9))
+    ground.data.materials.append(material("Ground", (0.1, 0.11, 0.09), 0.9))
     world = scene.world or bpy.data.worlds.new("World")
     scene.world = world
     world.color = (0.05, 0.06, 0.08)
     if world.use_nodes and world.node_tree and "Background" in world.node_tree.nodes:
         world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.05, 0.06, 0.08, 1)
         world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
+    if args.transparent:
+        bpy.data.objects.remove(ground)
+        scene.render.film_transparent = True
     r = scene.render
     r.resolution_x = r.resolution_y = args.resolution
     r.resolution_percentage = 100
