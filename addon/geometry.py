@@ -8,7 +8,7 @@ from ..shaders import attributes as A
 from ..shaders.nodetree import Tree, interface
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 6  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 7  # bump when the tree changes: files made by older versions get rebuilt
 
 # The modifier's inputs, described once: (name, socket type, default, extra socket properties)
 INPUTS = [
@@ -131,7 +131,6 @@ def _build_core(t: Tree):
     # Attributes every shell and fin inherits from the skin.
     normal = t.vmath("NORMALIZE", t.node("GeometryNodeInputNormal").outputs["Normal"])
     geo = _store(t, geo, A.BASE_NORMAL, normal, "FLOAT_VECTOR", "POINT")
-    geo = _store(t, geo, "pelt_length", length, "FLOAT", "POINT")
     geo = _store(t, geo, A.DENSITY, density, "FLOAT", "POINT")
     # hair tangent: the normal leaned by Tilt towards the comb direction projected into the tangent plane
     comb = I["Comb"]
@@ -147,7 +146,13 @@ def _build_core(t: Tree):
     planar = t.vmath("SCALE", pos, scale=t.math("DIVIDE", 1.0, I["Tile Size"]))
     uv_tiles = _switch(t, "VECTOR", uv.outputs["Exists"], planar, t.vmath("SCALE", uv.outputs["Attribute"], scale=I["UV Scale"]))
     geo = _store(t, geo, A.UV, uv_tiles, "FLOAT2", "CORNER")
-    skin = geo
+    # what every copy needs, computed once on the (small) skin: the lift to the top shell and the kind
+    geo = _store(t, geo, "pelt_lift", t.vmath("SCALE", normal, scale=t.math("MULTIPLY", I["Height"], length)), "FLOAT_VECTOR", "POINT")
+    geo = _store(t, geo, A.KIND, A.KIND_SHELL, "INT", "FACE")
+    drop_uv = t.node("GeometryNodeRemoveAttribute")   # pelt_uv carries it, scaled: copy one, not two
+    t.link(geo, drop_uv.inputs["Geometry"])
+    t.link(I["UV Map"], drop_uv.inputs["Name"])
+    skin = drop_uv.outputs[0]
 
     # Camera, in this object's space. A missing camera reads as scale 0.
     cam = t.node("GeometryNodeObjectInfo", transform_space="RELATIVE")
@@ -176,27 +181,19 @@ def _build_core(t: Tree):
     inst = t.node("GeometryNodeInstanceOnPoints")
     t.link(points.outputs[0], inst.inputs["Points"])
     t.link(skin, inst.inputs["Instance"])
+    # Everything that differs between shells lives on the instances (S values, not S x V): realising
+    # spreads it to the points. The skin itself carries no pelt_height, so the fins' own wins there.
     index = t.node("GeometryNodeInputIndex").outputs[0]
-    shells = _store(t, inst.outputs[0], A.SHELL, index, "INT", "INSTANCE")
-    # which image (four slices each) this shell samples: slice ceil(h * slices) - 1, per instance
-    slices = I["Texture Slices"]
     inst_h = t.math("DIVIDE", t.math("ADD", index, 1.0), count)
+    shells = _store(t, inst.outputs[0], A.SHELL, index, "INT", "INSTANCE")
+    shells = _store(t, shells, A.HEIGHT, inst_h, "FLOAT", "INSTANCE")
+    shells = _store(t, shells, "pelt_lift_h", inst_h, "FLOAT", "INSTANCE")
+    shells = _store(t, shells, A.SHELL_COUNT, count, "FLOAT", "INSTANCE")
+    # which image (four slices each) this shell samples: slice ceil(h * slices) - 1
+    slices = I["Texture Slices"]
     slice_index = t.math("MINIMUM", t.math("MAXIMUM", t.math("SUBTRACT", t.math("CEIL", t.math("MULTIPLY", inst_h, slices)), 1.0), 0.0),
                          t.math("SUBTRACT", slices, 1.0))
     shells = _store(t, shells, A.GROUP, t.math("FLOOR", t.math("DIVIDE", t.math("ADD", slice_index, 0.5), float(A.SLICES_PER_IMAGE))), "INT", "INSTANCE")
-    real = t.node("GeometryNodeRealizeInstances")
-    t.link(shells, real.inputs["Geometry"])
-    shells = _store(t, real.outputs[0], A.GROUP, _named(t, A.GROUP, "INT").outputs["Attribute"], "INT", "FACE")
-    shell_index = _named(t, A.SHELL, "INT").outputs["Attribute"]
-    h = t.math("DIVIDE", t.math("ADD", shell_index, 1.0), count)
-    base_normal = _named(t, A.BASE_NORMAL, "FLOAT_VECTOR").outputs["Attribute"]
-    lift = t.math("MULTIPLY", t.math("MULTIPLY", I["Height"], _named(t, "pelt_length").outputs["Attribute"]), h)
-    sp = t.node("GeometryNodeSetPosition")
-    t.link(shells, sp.inputs["Geometry"])
-    t.link(t.vmath("SCALE", base_normal, scale=lift), sp.inputs["Offset"])
-    shells = _store(t, sp.outputs[0], A.HEIGHT, h, "FLOAT", "POINT")
-    shells = _store(t, shells, A.KIND, A.KIND_SHELL, "INT", "FACE")
-    shells = _store(t, shells, A.SHELL_COUNT, count, "FLOAT", "POINT")
 
     # Fins: a quad on each chosen edge, standing along the two vertices' averaged normals.
     # Silhouette test per edge: some adjacent face is not clearly back-facing and some is not clearly
@@ -221,8 +218,7 @@ def _build_core(t: Tree):
     extrude = t.node("GeometryNodeExtrudeMesh", mode="EDGES")
     t.link(fin_src, extrude.inputs["Mesh"])
     t.link(chosen, extrude.inputs["Selection"])
-    fin_lift = t.math("MULTIPLY", I["Height"], _named(t, "pelt_length").outputs["Attribute"])
-    t.link(t.vmath("SCALE", _named(t, A.BASE_NORMAL, "FLOAT_VECTOR").outputs["Attribute"], scale=fin_lift), extrude.inputs["Offset"])
+    t.link(_named(t, "pelt_lift", "FLOAT_VECTOR").outputs["Attribute"], extrude.inputs["Offset"])
     extrude.inputs["Offset Scale"].default_value = 1.0
     fins = _store(t, extrude.outputs["Mesh"], A.HEIGHT, extrude.outputs["Top"], "FLOAT", "POINT")
     fins = _store(t, fins, A.KIND, A.KIND_FIN, "INT", "FACE", selection=extrude.outputs["Side"])
@@ -253,11 +249,19 @@ def _build_core(t: Tree):
     t.link(_named(t, A.HEIGHT).outputs["Attribute"], fuv.inputs["Y"])
     fins = _store(t, fins, A.UV, fuv.outputs[0], "FLOAT2", "CORNER")
 
-    join = t.node("GeometryNodeJoinGeometry")
-    t.link(fins, join.inputs[0])
+    as_instance = t.node("GeometryNodeGeometryToInstance")
+    t.link(fins, as_instance.inputs[0])
+    join = t.node("GeometryNodeJoinGeometry")   # instances only: no copy yet
+    t.link(as_instance.outputs[0], join.inputs[0])
     t.link(shells, join.inputs[0])
-    out = join.outputs[0]
-    for name in ("pelt_length", "pelt_base_pos"):
+    real = t.node("GeometryNodeRealizeInstances")
+    t.link(join.outputs[0], real.inputs["Geometry"])
+    lift = t.node("GeometryNodeSetPosition")      # fins have lift_h 0: they were lifted by the extrusion
+    t.link(real.outputs[0], lift.inputs["Geometry"])
+    t.link(t.vmath("SCALE", _named(t, "pelt_lift", "FLOAT_VECTOR").outputs["Attribute"],
+                   scale=_named(t, "pelt_lift_h").outputs["Attribute"]), lift.inputs["Offset"])
+    out = _store(t, lift.outputs[0], A.GROUP, _named(t, A.GROUP, "INT").outputs["Attribute"], "INT", "FACE")
+    for name in ("pelt_lift", "pelt_lift_h", "pelt_base_pos"):
         rm = t.node("GeometryNodeRemoveAttribute")
         t.link(out, rm.inputs["Geometry"])
         rm.inputs["Name"].default_value = name
