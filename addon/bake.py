@@ -16,12 +16,15 @@ def _image(name, width, height, *, float_buffer=False):
         im = None
     if im is None:
         im = bpy.data.images.new(name, width, height, alpha=True, float_buffer=float_buffer)
-    elif tuple(im.size) != (width, height):
-        im.scale(width, height)
-    im.colorspace_settings.name = "Non-Color"
-    im.alpha_mode = "CHANNEL_PACKED"   # data in every channel: never premultiply
-    if float_buffer:
+    # only when they differ: setting either reloads a packed image (undoing a resize)
+    if im.colorspace_settings.name != "Non-Color":
+        im.colorspace_settings.name = "Non-Color"
+    if im.alpha_mode != "CHANNEL_PACKED":
+        im.alpha_mode = "CHANNEL_PACKED"   # data in every channel: never premultiply
+    if float_buffer and im.file_format != "OPEN_EXR":
         im.file_format = "OPEN_EXR"
+    if tuple(im.size) != (width, height):
+        im.scale(width, height)
     return im
 
 

@@ -8,7 +8,6 @@ import math
 import numpy as np
 import bpy
 
-from .. import compat
 from ..shaders import attributes as A
 from ..shaders import materials as M
 from . import bake as B
@@ -32,7 +31,7 @@ def check_surface(obj):
         raise PeltError(f"'{obj.name}' is a {obj.type.lower()}, not a mesh: Pelt grows fur on meshes only")
     if len(obj.data.polygons) == 0:
         raise PeltError(f"'{obj.name}' has no faces: fur grows on faces")
-    if obj.get("pelt_fur") or getattr(obj, "pelt", None) is not None and obj.pelt.is_fur:
+    if obj.pelt.is_fur:
         raise PeltError(f"'{obj.name}' is a Pelt coat itself; select its surface instead")
 
 
@@ -113,7 +112,74 @@ def sync_geometry(fur):
     fur.update_tag()
 
 
-def sync_materials(fur):
+def coat_key(fur) -> str:
+    """Everything the coat's textures, materials and groups depend on: equal keys can share them."""
+    import hashlib
+    s = fur.pelt
+    data = {"params": params_of(s).to_json(), "seed": s.seed, "lod": s.texture_lod, "material": material_settings(s)}
+    return hashlib.sha1(json.dumps(data, sort_keys=True, default=list).encode()).hexdigest()
+
+
+def owner_of(fur) -> str:
+    """The coat whose name the datablocks this coat uses are named after (itself unless it shares)."""
+    return fur.get("pelt_owner", fur.name)
+
+
+def _all_coats():
+    return [o for o in bpy.data.objects if o.type == "MESH" and o.pelt.is_fur]
+
+
+def sharers(fur):
+    """Other coats using the same datablocks as ``fur``."""
+    owner = owner_of(fur)
+    return [o for o in _all_coats() if o != fur and owner_of(o) == owner]
+
+
+def _datablocks(owner):
+    """(collection, datablock) pairs named after ``owner`` (exact names: "A Fur" never matches "A Fur 2")."""
+    import re
+    mine = re.compile(rf"Pelt {re.escape(owner)} (Shells \d+|Fin|Color|LUT)")
+    found = [(bpy.data.images, im) for im in bpy.data.images if mine.fullmatch(im.name)]
+    found += [(bpy.data.materials, m) for m in bpy.data.materials if mine.fullmatch(m.name)]
+    found += [(bpy.data.node_groups, g) for g in bpy.data.node_groups
+              if g.name in (f"Pelt {owner}", f"Pelt Lights {owner}")]
+    return found
+
+
+def _hand_over(fur):
+    """If other coats share what ``fur`` owns, rename it after one of them before ``fur`` changes or goes."""
+    if owner_of(fur) != fur.name:
+        return
+    others = sharers(fur)
+    if not others:
+        return
+    heir = others[0].name
+    for _coll, item in _datablocks(fur.name):
+        item.name = item.name.replace(f"Pelt {fur.name} ", f"Pelt {heir} ").replace(
+            f"Pelt Lights {fur.name}", f"Pelt Lights {heir}").replace(f"Pelt {fur.name}", f"Pelt {heir}")
+    for o in others + [fur]:
+        o["pelt_owner"] = heir
+        o["pelt_materials"] = [n.replace(f"Pelt {fur.name} ", f"Pelt {heir} ") for n in o.get("pelt_materials", [])]
+
+
+def _drop_unused(owner):
+    """Remove what is named after ``owner`` and no longer used, users before what they use."""
+    def rank(pair):   # wrapper group -> materials -> lights group -> images
+        coll, item = pair
+        if coll == bpy.data.node_groups:
+            return 2 if item.name.startswith("Pelt Lights") else 0
+        return 1 if coll == bpy.data.materials else 3
+
+    for coll, item in sorted(_datablocks(owner), key=rank):
+        if item.users == 0:
+            coll.remove(item)
+
+
+def sync_materials(fur, context=None):
+    """Live material parameters. A coat that shares its materials gets its own first (a rebuild)."""
+    if sharers(fur):
+        build(context or bpy.context, fur)
+        return
     settings = material_settings(fur.pelt)
     for slot in fur.get("pelt_materials", []):
         mat = bpy.data.materials.get(slot)
@@ -126,8 +192,29 @@ def build(context, fur, progress=None):
     from .. import furgen
 
     s = fur.pelt
-    params = params_of(s)
     step = progress or (lambda _v: None)
+    key = coat_key(fur)
+    _hand_over(fur)   # others keep what they share with this coat's old settings
+    previous = owner_of(fur)
+    donor = next((o for o in _all_coats() if o != fur and o.get("pelt_key") == key and o.get("pelt_materials")), None)
+    mod = fur.modifiers.get("Pelt") or fur.modifiers.new("Pelt", "NODES")
+    if donor is not None:   # identical settings: use its textures, materials and groups
+        fur["pelt_owner"] = owner_of(donor)
+        fur["pelt_key"] = key
+        fur["pelt_materials"] = list(donor["pelt_materials"])
+        mod.node_group = donor.modifiers["Pelt"].node_group
+        fur.data.materials.clear()
+        for name in fur["pelt_materials"]:
+            fur.data.materials.append(bpy.data.materials[name])
+        s.texture_bytes = donor.pelt.texture_bytes
+        sync_geometry(fur)
+        _focal_driver(fur, mod, context.scene)
+        check_cycles_bounces(context.scene, fur)
+        if previous != owner_of(fur):
+            _drop_unused(previous)
+        step(1.0)
+        return None
+    params = params_of(s)
     step(0.05)
     tex = furgen.generate(params, rng=s.seed)
     step(0.6)
@@ -135,17 +222,14 @@ def build(context, fur, progress=None):
     baked = B.bake(owner, tex, lod=s.texture_lod)
     step(0.8)
     lights = M.lights_group(f"Pelt Lights {owner}", baked["lut"], context.scene)
-    key = owner
     mat_settings = material_settings(s)
     shell_mats = [M.shell_material(f"Pelt {owner} Shells {i}", key, im, i, baked["slices"], baked["color"], lights, mat_settings)
                   for i, im in enumerate(baked["shells"])]
     fin_mat = M.fin_material(f"Pelt {owner} Fin", key, baked["fin"], baked["mean_brightness"], lights, mat_settings)
     names = [m.name for m in shell_mats] + [fin_mat.name]
-    for old in fur.get("pelt_materials", []):
-        if old not in names and (m := bpy.data.materials.get(old)) is not None:
-            bpy.data.materials.remove(m)
     fur["pelt_materials"] = names
-    mod = fur.modifiers.get("Pelt") or fur.modifiers.new("Pelt", "NODES")
+    fur["pelt_owner"] = owner
+    fur["pelt_key"] = key
     mod.node_group = G.wrapper_group(f"Pelt {owner}", shell_mats, fin_mat, baked["slices"])
     fur.data.materials.clear()
     for m in shell_mats + [fin_mat]:
@@ -154,6 +238,9 @@ def build(context, fur, progress=None):
     _focal_driver(fur, mod, context.scene)
     s.texture_bytes = baked["bytes"]
     check_cycles_bounces(context.scene, fur)
+    if previous != owner:
+        _drop_unused(previous)
+    _drop_unused(owner)   # slice images and materials a smaller bake no longer has
     step(1.0)
     return baked
 
@@ -190,11 +277,11 @@ def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFA
                         f"vertices plus fins), over the limit of {vertex_limit:,}; use fewer shells or a lighter mesh")
     try:
         params = base.replace(**{k: v for k, v in overrides.items() if k in furgen.SPECS})
-        furgen.estimate_bytes(params)
-        if furgen.estimate_bytes(params) > params.memory_limit:
-            furgen.generate(params)  # raises the precise ValueError
     except ValueError as e:
         raise PeltError(str(e)) from None
+    if furgen.estimate_bytes(params) > params.memory_limit:
+        raise PeltError(f"these textures need about {furgen.estimate_bytes(params) / 2**20:.0f} MiB, over the "
+                        f"{params.memory_limit / 2**20:.0f} MiB limit; lower the resolution, slices or density")
 
     made = fur is None
     if made:
@@ -236,27 +323,18 @@ def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFA
 
 
 def remove(fur):
-    """Delete a coat and everything it made, users first; shared groups go when the last coat does."""
-    owner = fur.name
-    materials = list(fur.get("pelt_materials", []))
+    """Delete a coat and everything it made that no other coat shares; shared groups go with the last coat."""
+    _hand_over(fur)
+    owner = owner_of(fur)
     mesh = fur.data
     bpy.data.objects.remove(fur)
     if mesh is not None and mesh.users == 0:
         bpy.data.meshes.remove(mesh)
-
-    def drop(collection, name):
-        item = collection.get(name)
-        if item is not None and item.users == 0:
-            collection.remove(item)
-
-    drop(bpy.data.node_groups, f"Pelt {owner}")           # holds the materials
-    for name in materials:
-        drop(bpy.data.materials, name)                     # hold the images and the lights group
-    drop(bpy.data.node_groups, f"Pelt Lights {owner}")     # holds the lookup texture
-    for name in [im.name for im in bpy.data.images if im.name.startswith(f"Pelt {owner} ")]:
-        drop(bpy.data.images, name)
+    _drop_unused(owner)
     for name in (G.CORE_NAME, M.SHADING_NAME):
-        drop(bpy.data.node_groups, name)
+        group = bpy.data.node_groups.get(name)
+        if group is not None and group.users == 0:
+            bpy.data.node_groups.remove(group)
 
 
 def coats(scene):
@@ -268,8 +346,8 @@ def refresh_lights(scene) -> int:
     key = M.lights_key(scene)
     changed = 0
     for fur in coats(scene):
-        group = bpy.data.node_groups.get(f"Pelt Lights {fur.name}")
-        lut = bpy.data.images.get(B.image_names(fur.name, 0)["lut"])
+        group = bpy.data.node_groups.get(f"Pelt Lights {owner_of(fur)}")
+        lut = bpy.data.images.get(B.image_names(owner_of(fur), 0)["lut"])
         if group is not None and lut is not None and group.get("pelt_lights_key") != key:
             M.lights_group(group.name, lut, scene)
             changed += 1
@@ -282,18 +360,18 @@ def bake_to_mesh(context, fur):
     evaluated = fur.evaluated_get(dg)
     mesh = bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=True, depsgraph=dg)
     old = fur.data
-    path = fur.modifiers["Pelt"] and G.input_path(fur.modifiers["Pelt"], "Focal Pixels")
-    fur.driver_remove(path)
-    group = fur.modifiers["Pelt"].node_group
-    fur.modifiers.remove(fur.modifiers["Pelt"])
+    modifier = fur.modifiers["Pelt"]
+    fur.driver_remove(G.input_path(modifier, "Focal Pixels"))
+    group = modifier.node_group
+    fur.modifiers.remove(modifier)
     fur.data = mesh
     mesh.name = f"{fur.name} Baked"
     if old.users == 0:
         bpy.data.meshes.remove(old)
     if group is not None and group.users == 0:
         bpy.data.node_groups.remove(group)
-    if A.UV in mesh.attributes:
-        mesh.attributes.active_color = None
+    if A.UV in mesh.uv_layers:   # the UV map exporters (glTF) take
+        mesh.uv_layers.active = mesh.uv_layers[A.UV]
     fur.pelt.is_fur = False
     fur["pelt_baked"] = True
     return mesh

@@ -8,9 +8,14 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProp
 ROOT_PACKAGE = __package__.rpartition(".")[0]
 
 
+_PRESET_ITEMS = []   # Blender keeps no reference to dynamic enum strings: hold them here
+
+
 def _presets(_self, _context):
     from .. import furgen
-    return [(k, k.title(), furgen.PRESET_DESCRIPTIONS[k]) for k in furgen.PRESETS]
+    if not _PRESET_ITEMS:
+        _PRESET_ITEMS.extend((k, k.title(), furgen.PRESET_DESCRIPTIONS[k]) for k in furgen.PRESETS)
+    return _PRESET_ITEMS
 
 
 def _geometry(self, _context):
@@ -19,16 +24,19 @@ def _geometry(self, _context):
         fur.sync_geometry(self.id_data)
 
 
-def _materials(self, _context):
+def _materials(self, context):
     from . import fur
     if self.is_fur:
-        fur.sync_materials(self.id_data)
+        fur.sync_materials(self.id_data, context)
 
 
-def _shininess(self, _context):
-    from . import bake
+def _shininess(self, context):
+    from . import bake, fur
     if self.is_fur:
-        bake.rebake_lut(self.id_data.name, self.shininess)
+        if fur.sharers(self.id_data):
+            fur.build(context, self.id_data)   # the lookup texture is shared: get one of its own
+        else:
+            bake.rebake_lut(fur.owner_of(self.id_data), self.shininess)
 
 
 _RES = [(str(2 ** k), f"{2 ** k}", f"{2 ** k} x {2 ** k} texels a tile") for k in range(4, 13)]

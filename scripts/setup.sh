@@ -13,17 +13,18 @@ python="${PYTHON:-python3.11}"
 command -v "$python" >/dev/null 2>&1 || python=python3
 
 want="$(sha256sum "$req" | cut -d' ' -f1)"
+check="${PELT_SETUP_CHECK:-import bpy, numpy, PIL, pytest}"   # what a usable venv must import
 marker="$venv/.pelt-ready"
 healthy() {
   [ -x "$venv/bin/python" ] && [ -f "$marker" ] && [ "$(cat "$marker")" = "$want" ] &&
-    "$venv/bin/python" -c "import bpy, numpy, PIL, pytest" >/dev/null 2>&1
+    "$venv/bin/python" -c "$check" >/dev/null 2>&1
 }
 if ! healthy; then
   echo "setup: building $venv for Blender $line" >&2
   rm -rf "$venv"
   "$python" -m venv "$venv"
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$req" >&2
-  "$venv/bin/python" -c "import bpy, numpy, PIL, pytest" >/dev/null 2>&1
-  echo "$want" > "$marker"
+  "$venv/bin/python" -c "$check" >/dev/null 2>&1
+  echo "$want" > "$marker"   # written last: an interrupted install has no marker and is rebuilt
 fi
 echo "$venv"

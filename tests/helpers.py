@@ -76,7 +76,7 @@ def render_image(scene, size=64, samples=4, engine="EEVEE"):
         scene.cycles.samples = samples
         scene.cycles.device = "CPU"
     for o in scene.objects:
-        if o.type == "MESH" and o.pelt.is_fur:
+        if o.type == "MESH" and o.modifiers.get("Pelt"):   # works with Pelt disabled too
             o.visible_shadow = False
     path = os.environ.get("PELT_RENDER_TO") or os.path.join(tempfile.mkdtemp(), "r.png")
     scene.render.filepath = path

@@ -316,18 +316,35 @@ def test_rerun_updates_and_remove_leaves_no_orphans():
         assert set(after[kind]) == set(before[kind]) | ({"Sphere"} if kind == "meshes" else set()), kind
 
 
-def test_two_coats_share_the_generic_groups_and_keep_their_own():
+def test_identical_coats_share_and_part_when_one_changes():
     import bpy
-    a = sphere(8, 4, name="A")
-    b = sphere(8, 4, name="B")
-    add_fur(a, shells=4, auto_shells=False)
-    add_fur(b, shells=4, auto_shells=False)
-    groups = set(bpy.data.node_groups.keys())
-    assert {"Pelt Coat", "Pelt Fur Shading", "Pelt A Fur", "Pelt B Fur", "Pelt Lights A Fur", "Pelt Lights B Fur"} <= groups
-    activate(coat(a))
+    a, b, c = (sphere(8, 4, name=n) for n in "ABC")
+    for obj in (a, b):
+        add_fur(obj, shells=4, auto_shells=False)
+    fa, fb = coat(a), coat(b)
+    assert fb["pelt_materials"] == fa["pelt_materials"] and fb.modifiers["Pelt"].node_group == fa.modifiers["Pelt"].node_group
+    assert not any(n.startswith("Pelt B Fur") for n in datablock_names()["images"] + datablock_names()["materials"])
+    assert len(evaluated(fb).materials) == len(evaluated(fa).materials)
+    # a change to one of them gives it its own materials, named after it; the other keeps its look
+    fb.pelt.root_color = (1.0, 0.0, 0.0)
+    assert all(n.startswith("Pelt B Fur") for n in fb["pelt_materials"])
+    shading = bpy.data.materials[fa["pelt_materials"][0]].node_tree.nodes["Pelt Fur Shading"]
+    assert tuple(shading.inputs["Root Color"].default_value)[:3] != (1.0, 0.0, 0.0)
+    # removing the owner of shared datablocks hands them to the coat still using them
+    add_fur(c, shells=4, auto_shells=False)
+    fc = coat(c)
+    assert fc["pelt_materials"] == fa["pelt_materials"]
+    activate(fa)
     bpy.ops.pelt.remove_fur()
-    assert "Pelt Coat" in bpy.data.node_groups and "Pelt A Fur" not in bpy.data.node_groups
-    assert len(evaluated(coat(b)).vertices) > 0
+    names = datablock_names()
+    assert not any("A Fur" in n for k in ("images", "materials", "node_groups") for n in names[k])
+    assert all(n.startswith("Pelt C Fur") for n in fc["pelt_materials"]) and "Pelt C Fur" in names["node_groups"]
+    assert len(evaluated(fc).vertices) > 0 and all(m is None or m.name.startswith("Pelt C Fur") for m in evaluated(fc).materials)
+    for obj in (fb, fc):
+        activate(obj)
+        bpy.ops.pelt.remove_fur()
+    left = datablock_names()
+    assert not any(n.startswith("Pelt ") for k in ("images", "materials", "node_groups") for n in left[k])
 
 
 def test_bake_to_mesh_keeps_uvs_attributes_and_materials():
@@ -347,14 +364,17 @@ def test_bake_to_mesh_keeps_uvs_attributes_and_materials():
     assert len(evaluated(fur).vertices) == n
 
 
-def test_coat_evaluates_without_pelt_installed(tmp_path):
+@pytest.mark.render
+def test_coat_renders_the_same_without_pelt_installed(tmp_path):
     import addon_utils
     import bpy
     from conftest import EXTENSION_MODULE
+    from helpers import render_image
     s = sphere(12, 6)
     add_fur(s, shells=6, auto_shells=True)
     fur_name = coat(s).name
     ref = positions(evaluated(coat(s))).copy()
+    image = render_image(bpy.context.scene, size=48, samples=2)
     path = str(tmp_path / "fur.blend")
     bpy.ops.wm.save_as_mainfile(filepath=path)
     addon_utils.disable(EXTENSION_MODULE, default_set=True)
@@ -367,5 +387,7 @@ def test_coat_evaluates_without_pelt_installed(tmp_path):
         for im in bpy.data.images:
             if im.name.startswith("Pelt "):
                 assert im.packed_file is not None, im.name
+        again = render_image(bpy.context.scene, size=48, samples=2)
+        assert np.abs(again - image).mean() < 0.01
     finally:
         addon_utils.enable(EXTENSION_MODULE, default_set=True)

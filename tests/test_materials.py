@@ -183,7 +183,6 @@ def test_higher_shininess_narrows_the_highlight():
 
 @pytest.mark.render
 def test_fins_add_coverage_beyond_the_silhouette_at_grazing_view():
-    import bpy
     scene, s, fur, sun = setup_scene(fins=True, shells=12)
     scene.render.film_transparent = True
     fur.pelt.height = 0.2
@@ -196,3 +195,31 @@ def test_fins_add_coverage_beyond_the_silhouette_at_grazing_view():
         alpha = render_image(scene, size=96, samples=4)[..., 3]
         covered[fins] = float(alpha[~base].sum())
     assert covered[True] > 1.3 * covered[False] > 0
+
+
+def test_rebuild_updates_images_in_place_and_bakes_lower_detail():
+    import bpy
+    scene, s, fur, sun = setup_scene(shells=8)
+    activate(fur)
+    before = {im.name: im.as_pointer() for im in bpy.data.images if im.name.startswith("Pelt ")}
+    fur.pelt.texture_lod = 1
+    assert bpy.ops.pelt.rebuild() == {"FINISHED"}
+    after = {im.name: im.as_pointer() for im in bpy.data.images if im.name.startswith("Pelt ")}
+    assert after == before   # the same datablocks, rewritten
+    assert tuple(bpy.data.images[f"Pelt {fur.name} Shells 0"].size) == (32, 32)   # mip level 1 of 64^2
+    assert tuple(bpy.data.images[f"Pelt {fur.name} Fin"].size)[0] == 32
+
+
+@pytest.mark.render
+def test_cycles_renders_the_same_materials():
+    scene, s, fur, sun = setup_scene(shells=12)
+    scene.render.film_transparent = True
+    fur.pelt.height = 0.2
+    fur.hide_render = True
+    base = render_image(scene, size=48, samples=8, engine="CYCLES")[..., 3] > 0.5
+    fur.hide_render = False
+    img = render_image(scene, size=48, samples=8, engine="CYCLES")
+    assert scene.cycles.transparent_max_bounces >= 12 + 8
+    assert img[..., 3][~base].sum() > 10          # fur beyond the bare silhouette
+    lum = img[..., :3].mean(-1)[base]
+    assert lum.mean() > 0.01 and np.isfinite(img).all()   # lit, not the black of too few bounces
