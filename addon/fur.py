@@ -10,6 +10,7 @@ import bpy
 
 from ..shaders import attributes as A
 from ..shaders import materials as M
+from ..shaders.nodetree import add_driver
 from . import bake as B
 from . import geometry as G
 
@@ -78,20 +79,13 @@ def material_settings(settings) -> dict:
 
 
 def _focal_driver(fur, mod, scene):
-    """Focal length in pixels from the scene camera and render size: a simple expression."""
-    path = G.input_path(mod, "Focal Pixels")
-    fur.driver_remove(path)
-    drv = fur.driver_add(path).driver
-    drv.type = "SCRIPTED"
-    for name, data_path in (("lens", "camera.data.lens"), ("sensor", "camera.data.sensor_width"),
-                            ("resx", "render.resolution_x"), ("pct", "render.resolution_percentage")):
-        var = drv.variables.new()
-        var.name = name
-        var.type = "SINGLE_PROP"
-        var.targets[0].id_type = "SCENE"
-        var.targets[0].id = scene
-        var.targets[0].data_path = data_path
-    drv.expression = "lens * resx * pct / max(sensor * 100, 1e-6)"   # no camera: all 0, no division error
+    """Focal length in pixels from the scene camera and render size: a simple expression (no camera:
+    every variable reads 0, and max() keeps it from dividing by zero)."""
+    add_driver(fur, G.input_path(mod, "Focal Pixels"),
+               [(name, "SCENE", scene, path) for name, path in (
+                   ("lens", "camera.data.lens"), ("sensor", "camera.data.sensor_width"),
+                   ("resx", "render.resolution_x"), ("pct", "render.resolution_percentage"))],
+               "lens * resx * pct / max(sensor * 100, 1e-6)")
 
 
 def sync_geometry(fur):

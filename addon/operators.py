@@ -78,16 +78,21 @@ class PELT_OT_add_fur(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class PELT_OT_rebuild(bpy.types.Operator):
-    """Regenerate the active coat's textures and materials from its settings"""
+class _OnCoat:
+    """Operators on the active coat (the fur object, or the surface it grows on)."""
 
-    bl_idname = "pelt.rebuild"
-    bl_label = "Rebuild Fur"
     bl_options = {"REGISTER", "UNDO"}
 
     @classmethod
     def poll(cls, context):
         return _coat(context) is not None
+
+
+class PELT_OT_rebuild(_OnCoat, bpy.types.Operator):
+    """Regenerate the active coat's textures and materials from its settings"""
+
+    bl_idname = "pelt.rebuild"
+    bl_label = "Rebuild Fur"
 
     def execute(self, context):
         fur = _coat(context)
@@ -100,32 +105,22 @@ class PELT_OT_rebuild(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class PELT_OT_remove_fur(bpy.types.Operator):
+class PELT_OT_remove_fur(_OnCoat, bpy.types.Operator):
     """Delete the active coat and every image, material and node group it made"""
 
     bl_idname = "pelt.remove_fur"
     bl_label = "Remove Fur"
-    bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        return _coat(context) is not None
 
     def execute(self, context):
         F.remove(_coat(context))
         return {"FINISHED"}
 
 
-class PELT_OT_bake_to_mesh(bpy.types.Operator):
+class PELT_OT_bake_to_mesh(_OnCoat, bpy.types.Operator):
     """Turn the active coat into a plain mesh (for export), keeping UVs, attributes and materials"""
 
     bl_idname = "pelt.bake_to_mesh"
     bl_label = "Bake Fur to Mesh"
-    bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        return _coat(context) is not None
 
     def execute(self, context):
         mesh = F.bake_to_mesh(context, _coat(context))

@@ -8,7 +8,7 @@ import bpy
 
 from .. import compat
 from . import attributes as A
-from .nodetree import Tree, interface
+from .nodetree import Tree, add_driver, interface
 
 SHADING_NAME = "Pelt Fur Shading"
 SHADING_VERSION = 4
@@ -99,23 +99,6 @@ def lights_key(scene) -> str:
     return "|".join(f"{o.name}:{o.data.type}" for o in scene_lights(scene))
 
 
-def _drive(socket_owner_tree, data_path, index, target, target_path, expression="v"):
-    fc = socket_owner_tree.driver_add(data_path, index) if index is not None else socket_owner_tree.driver_add(data_path)
-    drv = fc.driver
-    drv.type = "SCRIPTED"
-    for v in list(drv.variables):
-        drv.variables.remove(v)
-    for name, path in target_path:
-        var = drv.variables.new()
-        var.name = name
-        var.type = "SINGLE_PROP"
-        var.targets[0].id_type = "OBJECT"
-        var.targets[0].id = target
-        var.targets[0].data_path = path
-    drv.expression = expression
-    return drv
-
-
 def lights_group(name: str, lut_image, scene):
     """Sum over the scene's lights of the lookup texture's sheen, each light's direction, colour and
     strength carried by drivers that are simple expressions (they run with auto-run scripts off)."""
@@ -143,11 +126,11 @@ def lights_group(name: str, lut_image, scene):
         power = t.node("ShaderNodeValue", label=f"{light.name} strength")
         for i in range(3):
             # RNA indexes matrices column-major: column 2 is the light's +Z axis, column 3 its position
-            _drive(tree, where.inputs[i].path_from_id("default_value"), None, light,
-                   [("v", f"matrix_world[{2 if sun else 3}][{i}]")])
-            _drive(tree, col.inputs[i].path_from_id("default_value"), None, light, [("v", f"data.color[{i}]")])
-        _drive(tree, power.outputs[0].path_from_id("default_value"), None, light,
-               [("e", "data.energy"), ("h", "hide_render")], "e * (1 - h)")
+            add_driver(tree, where.inputs[i].path_from_id("default_value"),
+                       [("v", "OBJECT", light, f"matrix_world[{2 if sun else 3}][{i}]")])
+            add_driver(tree, col.inputs[i].path_from_id("default_value"), [("v", "OBJECT", light, f"data.color[{i}]")])
+        add_driver(tree, power.outputs[0].path_from_id("default_value"),
+                   [("e", "OBJECT", light, "data.energy"), ("h", "OBJECT", light, "hide_render")], "e * (1 - h)")
         if sun:
             to_light = t.vmath("NORMALIZE", where.outputs[0])
             strength = power.outputs[0]

@@ -60,3 +60,20 @@ def interface(tree, sockets):
             setattr(s, k, v)
         made[name] = s
     return made
+
+
+def add_driver(owner, data_path, variables, expression="v"):
+    """A scripted driver on ``owner.data_path`` reading single properties: variables are
+    (name, id_type, id, data_path). Kept to simple expressions, which run with auto-run scripts off."""
+    owner.driver_remove(data_path)
+    drv = owner.driver_add(data_path).driver
+    drv.type = "SCRIPTED"
+    for name, id_type, target, path in variables:
+        var = drv.variables.new()
+        var.name = name
+        var.type = "SINGLE_PROP"
+        var.targets[0].id_type = id_type
+        var.targets[0].id = target
+        var.targets[0].data_path = path
+    drv.expression = expression
+    return drv

@@ -47,6 +47,29 @@ def test_demo_shows_fur_and_a_turning_head(tmp_path):
     assert diff[top].mean() > 3 * diff[bottom].mean() and diff[top].mean() > 0.01
 
 
+RENDER_WITHOUT_PELT = """
+import os, sys, tempfile
+os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp()   # a user folder where Pelt was never installed
+import bpy
+bpy.ops.wm.open_mainfile(filepath=sys.argv[1], load_ui=False)
+assert not any(name.endswith("pelt") for name in bpy.context.preferences.addons.keys())
+assert not hasattr(bpy.types, "PELT_OT_add_fur")
+bpy.context.scene.render.filepath = sys.argv[2]
+bpy.ops.render.render(write_still=True)
+"""
+
+
+@pytest.mark.render
+def test_saved_bear_renders_the_same_without_pelt(tmp_path):
+    run_demo(tmp_path / "fur")
+    again = tmp_path / "again.png"
+    r = subprocess.run([sys.executable, "-c", RENDER_WITHOUT_PELT, str(tmp_path / "fur" / "bear.blend"), str(again)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    first = load(tmp_path / "fur" / "bear_0001.png")
+    assert np.abs(load(again) - first).mean() < 0.01
+
+
 def _readme_commands():
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     blocks = re.findall(r"```(?:sh|bash)\n(.*?)```", text, flags=re.S)
