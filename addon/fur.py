@@ -103,6 +103,7 @@ def sync_geometry(fur):
     }
     for name, value in values.items():
         G.set_input(mod, name, value)
+    check_cycles_bounces(bpy.context.scene, fur)   # more shells may need more transparent bounces
     fur.update_tag()
 
 

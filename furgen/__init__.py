@@ -6,7 +6,7 @@
 (16, 64, 64, 4)
 """
 
-from .lut import anisotropic_lut
+from .lut import anisotropic_lut, kajiya_kay
 from .mip import downsample, mip_chain
 from .params import GIB, SPECS, FurParams, Param, ParamSpec
 from .presets import PRESET_DESCRIPTIONS, PRESETS, PRESETS_FILE, preset
@@ -18,7 +18,7 @@ __all__ = [
     "FurParams", "Param", "ParamSpec", "SPECS", "GIB",
     "Strands", "place_strands", "blue_noise",
     "FurTextures", "generate", "estimate_bytes", "shell_heights", "fin_height_texels",
-    "mip_chain", "downsample", "anisotropic_lut",
+    "mip_chain", "downsample", "anisotropic_lut", "kajiya_kay",
     "PRESETS", "PRESET_DESCRIPTIONS", "PRESETS_FILE", "preset",
     "uv_density", "coat_vertex_count",
 ]

@@ -4,9 +4,23 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["anisotropic_lut", "SECONDARY_SHIFT"]
+__all__ = ["anisotropic_lut", "kajiya_kay", "SECONDARY_SHIFT"]
 
 SECONDARY_SHIFT = np.radians(8.0)  # tilt of the secondary highlight's lobe, as in Scheuermann's hair shading
+
+
+def kajiya_kay(u, v, shininess: float):
+    """Kajiya-Kay diffuse and specular terms for u = T.L and v = T.V in [-1, 1] (arrays broadcast).
+
+    Returns (diffuse, specular) as float64: sqrt(1 - u^2) and max(0, sqrt(1-u^2) sqrt(1-v^2) - u v)^shininess.
+    Both square roots see max(0, .) so rounding at |u| = 1 gives 0, never NaN; the base is clamped to
+    [0, 1] before the power and shininess >= 1, so 0^shininess is 0, never 0^0.
+    """
+    u = np.clip(np.asarray(u, dtype=np.float64), -1.0, 1.0)
+    v = np.clip(np.asarray(v, dtype=np.float64), -1.0, 1.0)
+    sin_l = np.sqrt(np.maximum(1.0 - u * u, 0.0))
+    sin_v = np.sqrt(np.maximum(1.0 - v * v, 0.0))
+    return sin_l, np.clip(sin_l * sin_v - u * v, 0.0, 1.0) ** shininess
 
 
 def anisotropic_lut(size: int = 64, shininess: float = 60.0, *, secondary_shininess: float | None = None) -> np.ndarray:
@@ -41,9 +55,7 @@ def anisotropic_lut(size: int = 64, shininess: float = 60.0, *, secondary_shinin
     c = 2.0 * (np.arange(size, dtype=np.float64) + 0.5) / size - 1.0
     u = c[None, :]   # columns: T.L
     v = c[:, None]   # rows:    T.V
-    sin_l = np.sqrt(np.clip(1.0 - u * u, 0.0, 1.0))
-    sin_v = np.sqrt(np.clip(1.0 - v * v, 0.0, 1.0))
-    spec = np.clip(sin_l * sin_v - u * v, 0.0, 1.0) ** shininess
+    sin_l, spec = kajiya_kay(u, v, shininess)
     theta_l = np.arccos(np.clip(u, -1.0, 1.0))
     theta_v = np.arccos(np.clip(v, -1.0, 1.0))
     secondary = np.clip(-np.cos(theta_l + theta_v - 2.0 * SECONDARY_SHIFT), 0.0, 1.0) ** second

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import FurParams
-from .strands import Strands, place_strands
+from .params import SPECS, FurParams
+from .strands import Strands, _take, place_strands
 
 __all__ = ["FurTextures", "generate", "estimate_bytes", "shell_heights", "fin_height_texels"]
 
@@ -239,7 +239,6 @@ def _rasterise_fin(strands: Strands, params: FurParams):
     res = params.resolution
     rows = fin_height_texels(params)
     scale = res / params.tile_size
-    from .params import SPECS
     thickness = params.thickness_base.mean_hint(SPECS["thickness_base"])
     optical = 1.0 / max(params.density * thickness, 1e-300)
     depth = min(params.tile_size, max(optical, params.tile_size / res))
@@ -250,7 +249,6 @@ def _rasterise_fin(strands: Strands, params: FurParams):
     wm = np.zeros(rows * res)
     wmt = np.zeros(rows * res)
     if len(near) and params.max_height > 0:
-        from .strands import _take
         sub = _take(strands, near)
         reach = sub.reach
         # One crossing per (strand, row): t at that row's height, x of the centre line there.

@@ -270,6 +270,18 @@ def test_lut_matches_closed_form(size, shininess):
     assert (lut[..., 3] == 1).all()
 
 
+@pytest.mark.parametrize("shininess", [1.0, 10000.0])
+def test_kajiya_kay_exact_at_the_edges(shininess):
+    u, v = np.meshgrid([-1.0, 0.0, 1.0, 1 + 1e-12], [-1.0, 0.0, 1.0, -1 - 1e-12])
+    diffuse, spec = furgen.kajiya_kay(u, v, shininess)
+    assert np.isfinite(diffuse).all() and np.isfinite(spec).all()
+    np.testing.assert_array_equal(diffuse[:, [0, 2, 3]], 0.0)       # T parallel to L
+    np.testing.assert_array_equal(diffuse[:, 1], 1.0)
+    assert spec[0, 2] == 1.0 and spec[0, 0] == 0.0 and spec[2, 2] == 0.0   # mirror, and lobe closed
+    assert spec[1, 2] == 0.0 and spec[1, 1] == 1.0                           # base 0 gives 0, not 0^0 = 1
+    assert spec[3, 3] == 1.0                                                 # rounding past 1 is clamped
+
+
 def test_lut_edges_are_exact():
     # at |u| = |v| = 1 the closed form must give 0 diffuse, 0 or 1 specular and never NaN
     from furgen.lut import anisotropic_lut

@@ -156,6 +156,8 @@ def test_cycles_gets_enough_transparent_bounces():
     activate(s)
     bpy.ops.pelt.add_fur(preset="velvet", resolution=32, shells=40, auto_shells=False)
     assert scene.cycles.transparent_max_bounces >= 48
+    bpy.data.objects["Sphere Fur"].pelt.shells = 100   # live changes keep it in step
+    assert scene.cycles.transparent_max_bounces >= 108
 
 
 @pytest.mark.render
