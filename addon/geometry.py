@@ -8,7 +8,7 @@ from ..shaders import attributes as A
 from ..shaders.nodetree import Tree, interface
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 7  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 9  # bump when the tree changes: files made by older versions get rebuilt
 
 # The modifier's inputs, described once: (name, socket type, default, extra socket properties)
 INPUTS = [
@@ -28,7 +28,6 @@ INPUTS = [
     ("UV Map", "NodeSocketString", "UVMap", {}),
     ("UV Scale", "NodeSocketFloat", 1.0, {"min_value": 0.0, "description": "Texture tiles per UV unit"}),
     ("Tile Size", "NodeSocketFloat", 0.25, {"min_value": 1e-6, "subtype": "DISTANCE", "description": "Side of one texture tile on the surface"}),
-    ("Texture Slices", "NodeSocketInt", 32, {"min_value": 1, "max_value": 256, "description": "Slices in the baked shell textures"}),
     ("Tilt", "NodeSocketFloat", 0.35, {"subtype": "ANGLE", "description": "Lean of the hair tangent towards the comb direction"}),
     ("Comb", "NodeSocketVector", (0.0, 0.0, -1.0), {"description": "Direction hair is combed towards (object space)"}),
 ]
@@ -38,8 +37,12 @@ def input_names():
     return [name for name, *_ in INPUTS]
 
 
-def _declare(tree):
-    sockets = [("Geometry", "OUTPUT", "NodeSocketGeometry", {})]
+CORE_OUTPUTS = [("Skin", "OUTPUT", "NodeSocketGeometry", {}), ("Fins", "OUTPUT", "NodeSocketGeometry", {}),
+                ("Count", "OUTPUT", "NodeSocketFloat", {})]
+
+
+def _declare(tree, outputs=(("Geometry", "OUTPUT", "NodeSocketGeometry", {}),)):
+    sockets = list(outputs)
     for name, kind, default, props in INPUTS:
         p = dict(props)
         if default is not None:
@@ -49,13 +52,14 @@ def _declare(tree):
 
 
 def core_group():
-    """The shared coat group, built once per file (and rebuilt when CORE_VERSION changes)."""
+    """The shared group: the prepared skin (every attribute the shells need), the fins and the shell
+    count. Built once per file (and rebuilt when CORE_VERSION changes)."""
     tree = bpy.data.node_groups.get(CORE_NAME)
     if tree is not None and tree.get("pelt_version") == CORE_VERSION:
         return tree
     if tree is None:
         tree = bpy.data.node_groups.new(CORE_NAME, "GeometryNodeTree")
-    _declare(tree)
+    _declare(tree, CORE_OUTPUTS)
     _build_core(Tree(tree))
     tree["pelt_version"] = CORE_VERSION
     return tree
@@ -175,26 +179,6 @@ def _build_core(t: Tree):
     use_auto = t.math("MULTIPLY", t.math("MULTIPLY", I["Auto Shells"], has_cam), t.math("GREATER_THAN", I["Focal Pixels"], 0.0))
     count = _switch(t, "FLOAT", use_auto, t.math("MAXIMUM", I["Shells"], 1.0), auto)
 
-    # Shells: the skin instanced once per shell and realised once (linear in the shell count).
-    points = t.node("GeometryNodePoints")
-    t.link(count, points.inputs["Count"])
-    inst = t.node("GeometryNodeInstanceOnPoints")
-    t.link(points.outputs[0], inst.inputs["Points"])
-    t.link(skin, inst.inputs["Instance"])
-    # Everything that differs between shells lives on the instances (S values, not S x V): realising
-    # spreads it to the points. The skin itself carries no pelt_height, so the fins' own wins there.
-    index = t.node("GeometryNodeInputIndex").outputs[0]
-    inst_h = t.math("DIVIDE", t.math("ADD", index, 1.0), count)
-    shells = _store(t, inst.outputs[0], A.SHELL, index, "INT", "INSTANCE")
-    shells = _store(t, shells, A.HEIGHT, inst_h, "FLOAT", "INSTANCE")
-    shells = _store(t, shells, "pelt_lift_h", inst_h, "FLOAT", "INSTANCE")
-    shells = _store(t, shells, A.SHELL_COUNT, count, "FLOAT", "INSTANCE")
-    # which image (four slices each) this shell samples: slice ceil(h * slices) - 1
-    slices = I["Texture Slices"]
-    slice_index = t.math("MINIMUM", t.math("MAXIMUM", t.math("SUBTRACT", t.math("CEIL", t.math("MULTIPLY", inst_h, slices)), 1.0), 0.0),
-                         t.math("SUBTRACT", slices, 1.0))
-    shells = _store(t, shells, A.GROUP, t.math("FLOOR", t.math("DIVIDE", t.math("ADD", slice_index, 0.5), float(A.SLICES_PER_IMAGE))), "INT", "INSTANCE")
-
     # Fins: a quad on each chosen edge, standing along the two vertices' averaged normals.
     # Silhouette test per edge: some adjacent face is not clearly back-facing and some is not clearly
     # front-facing (face -> edge evaluation averages, so "> 0" means "at least one").
@@ -214,18 +198,25 @@ def _build_core(t: Tree):
     # Edge data must be stored on the mesh's edges: on the point cloud the edge fields read nothing.
     # Extrude the chosen edges along the vertices' averaged normals: one native pass, fins sharing their
     # vertices the way the skin does (far cheaper than a quad instance per edge).
+    # Only the chosen edges, as a wire mesh (the test above needs the faces, so it is stored first):
+    # extruding bare edges makes just the fin quads, with nothing to delete afterwards.
     fin_src = _store(t, skin, "pelt_base_pos", t.node("GeometryNodeInputPosition").outputs[0], "FLOAT_VECTOR", "POINT")
+    fin_src = _store(t, fin_src, "pelt_fin", chosen, "BOOLEAN", "EDGE")
+    for name in (A.UV, A.KIND):   # recomputed for fins: do not carry them through the extrusion
+        rm = t.node("GeometryNodeRemoveAttribute")
+        t.link(fin_src, rm.inputs["Geometry"])
+        rm.inputs["Name"].default_value = name
+        fin_src = rm.outputs[0]
+    fin_src = _delete(t, fin_src, True, "FACE", "ONLY_FACE")
+    keep = _named(t, "pelt_fin", "BOOLEAN").outputs["Attribute"]
+    fin_src = _delete(t, fin_src, t.math("LESS_THAN", keep, 0.5), "EDGE", "EDGE_FACE")
+    fin_src = _delete(t, fin_src, t.math("LESS_THAN", t.node("GeometryNodeInputMeshVertexNeighbors").outputs["Vertex Count"], 0.5), "POINT")
     extrude = t.node("GeometryNodeExtrudeMesh", mode="EDGES")
     t.link(fin_src, extrude.inputs["Mesh"])
-    t.link(chosen, extrude.inputs["Selection"])
     t.link(_named(t, "pelt_lift", "FLOAT_VECTOR").outputs["Attribute"], extrude.inputs["Offset"])
     extrude.inputs["Offset Scale"].default_value = 1.0
     fins = _store(t, extrude.outputs["Mesh"], A.HEIGHT, extrude.outputs["Top"], "FLOAT", "POINT")
-    fins = _store(t, fins, A.KIND, A.KIND_FIN, "INT", "FACE", selection=extrude.outputs["Side"])
-    # keep only the fin quads: drop the skin's faces, then the vertices no fin uses
-    fin_kind = _named(t, A.KIND, "INT").outputs["Attribute"]
-    fins = _delete(t, fins, t.math("LESS_THAN", fin_kind, 1.5), "FACE", "ONLY_FACE")
-    fins = _delete(t, fins, t.math("LESS_THAN", t.node("GeometryNodeInputMeshVertexNeighbors").outputs["Face Count"], 0.5), "POINT")
+    fins = _store(t, fins, A.KIND, A.KIND_FIN, "INT", "FACE")
     # UVs: v up the fin (0 at the skin), u along the edge in tiles from the face's first corner.
     # The quad's diagonal corners 0 and 2 always sit on the edge's two different skin vertices.
     base_pos = _named(t, "pelt_base_pos", "FLOAT_VECTOR").outputs["Attribute"]
@@ -249,29 +240,16 @@ def _build_core(t: Tree):
     t.link(_named(t, A.HEIGHT).outputs["Attribute"], fuv.inputs["Y"])
     fins = _store(t, fins, A.UV, fuv.outputs[0], "FLOAT2", "CORNER")
 
-    as_instance = t.node("GeometryNodeGeometryToInstance")
-    t.link(fins, as_instance.inputs[0])
-    join = t.node("GeometryNodeJoinGeometry")   # instances only: no copy yet
-    t.link(as_instance.outputs[0], join.inputs[0])
-    t.link(shells, join.inputs[0])
-    real = t.node("GeometryNodeRealizeInstances")
-    t.link(join.outputs[0], real.inputs["Geometry"])
-    lift = t.node("GeometryNodeSetPosition")      # fins have lift_h 0: they were lifted by the extrusion
-    t.link(real.outputs[0], lift.inputs["Geometry"])
-    t.link(t.vmath("SCALE", _named(t, "pelt_lift", "FLOAT_VECTOR").outputs["Attribute"],
-                   scale=_named(t, "pelt_lift_h").outputs["Attribute"]), lift.inputs["Offset"])
-    out = _store(t, lift.outputs[0], A.GROUP, _named(t, A.GROUP, "INT").outputs["Attribute"], "INT", "FACE")
-    for name in ("pelt_lift", "pelt_lift_h", "pelt_base_pos"):
-        rm = t.node("GeometryNodeRemoveAttribute")
-        t.link(out, rm.inputs["Geometry"])
-        rm.inputs["Name"].default_value = name
-        out = rm.outputs[0]
-    t.link(out, go.inputs["Geometry"])
+    t.link(skin, go.inputs["Skin"])
+    t.link(fins, go.inputs["Fins"])
+    t.link(count, go.inputs["Count"])
 
 
 def wrapper_group(name: str, shell_materials, fin_material, slices: int):
-    """The fur object's own group: the shared coat, then its materials (evaluated meshes keep the
-    materials set in nodes, not the object's slots), picked by the shell's image group."""
+    """The fur object's own group. Evaluated meshes keep the materials set in nodes, not the object's
+    slots, so each image group's material goes on its own copy of the (small) skin, and each shell
+    instance picks its copy: no pass over the full coat is needed to assign materials. Everything that
+    differs between shells lives on the instances (S values, not S x V) until one realise spreads it."""
     tree = bpy.data.node_groups.get(name) or bpy.data.node_groups.new(name, "GeometryNodeTree")
     _declare(tree)
     t = Tree(tree)
@@ -280,24 +258,56 @@ def wrapper_group(name: str, shell_materials, fin_material, slices: int):
     core = t.node("GeometryNodeGroup")
     core.node_tree = core_group()
     for item in INPUTS:
-        if item[0] != "Texture Slices":   # fixed by the bake this wrapper was built for
-            t.link(gi.outputs[item[0]], core.inputs[item[0]])
-    core.inputs["Texture Slices"].default_value = slices
-    geo = core.outputs[0]
-    kind = _named(t, A.KIND, "INT").outputs["Attribute"]
-    group = _named(t, A.GROUP, "INT").outputs["Attribute"]
-    is_shell = t.math("COMPARE", kind, A.KIND_SHELL, 0.5)
-    for i, mat in enumerate(shell_materials):
+        t.link(gi.outputs[item[0]], core.inputs[item[0]])
+    count = core.outputs["Count"]
+    variants = t.node("GeometryNodeGeometryToInstance")
+    # A multi-input socket lists its newest link first and makes instances in that order: link the
+    # materials last to first so instance i carries material i, and check that it does.
+    for mat in reversed(shell_materials):
         sm = t.node("GeometryNodeSetMaterial")
-        t.link(geo, sm.inputs["Geometry"])
-        t.link(t.math("MULTIPLY", is_shell, t.math("COMPARE", group, float(i), 0.5)), sm.inputs["Selection"])
+        t.link(core.outputs["Skin"], sm.inputs["Geometry"])
         sm.inputs["Material"].default_value = mat
-        geo = sm.outputs[0]
-    sm = t.node("GeometryNodeSetMaterial")
-    t.link(geo, sm.inputs["Geometry"])
-    t.link(t.math("GREATER_THAN", kind, 1.5), sm.inputs["Selection"])
-    sm.inputs["Material"].default_value = fin_material
-    t.link(sm.outputs[0], go.inputs["Geometry"])
+        t.link(sm.outputs[0], variants.inputs[0])
+    order = [link.from_node.inputs["Material"].default_value for link in variants.inputs[0].links]
+    if order != list(shell_materials):
+        raise RuntimeError("Pelt: this Blender orders multi-input links differently; shell materials would be mixed up")
+    points = t.node("GeometryNodePoints")
+    t.link(count, points.inputs["Count"])
+    index = t.node("GeometryNodeInputIndex").outputs[0]
+    h = t.math("DIVIDE", t.math("ADD", index, 1.0), count)
+    # shell k samples slice ceil(h * slices) - 1, packed four to an image
+    slice_index = t.math("MINIMUM", t.math("MAXIMUM", t.math("SUBTRACT", t.math("CEIL", t.math("MULTIPLY", h, float(slices))), 1.0), 0.0),
+                         float(slices - 1))
+    inst = t.node("GeometryNodeInstanceOnPoints")
+    t.link(points.outputs[0], inst.inputs["Points"])
+    t.link(variants.outputs[0], inst.inputs["Instance"])
+    inst.inputs["Pick Instance"].default_value = True
+    t.link(t.math("FLOOR", t.math("DIVIDE", t.math("ADD", slice_index, 0.5), float(A.SLICES_PER_IMAGE))), inst.inputs["Instance Index"])
+    shells = _store(t, inst.outputs[0], A.SHELL, index, "INT", "INSTANCE")
+    shells = _store(t, shells, A.HEIGHT, h, "FLOAT", "INSTANCE")   # the skin has none: the fins' own wins there
+    shells = _store(t, shells, "pelt_lift_h", h, "FLOAT", "INSTANCE")
+    shells = _store(t, shells, A.SHELL_COUNT, count, "FLOAT", "INSTANCE")
+    fin_mat = t.node("GeometryNodeSetMaterial")
+    t.link(core.outputs["Fins"], fin_mat.inputs["Geometry"])
+    fin_mat.inputs["Material"].default_value = fin_material
+    as_instance = t.node("GeometryNodeGeometryToInstance")
+    t.link(fin_mat.outputs[0], as_instance.inputs[0])
+    join = t.node("GeometryNodeJoinGeometry")   # instances only: no copy yet
+    t.link(as_instance.outputs[0], join.inputs[0])
+    t.link(shells, join.inputs[0])
+    real = t.node("GeometryNodeRealizeInstances")
+    t.link(join.outputs[0], real.inputs["Geometry"])
+    lift = t.node("GeometryNodeSetPosition")      # fins have lift_h 0: the extrusion lifted them
+    t.link(real.outputs[0], lift.inputs["Geometry"])
+    t.link(t.vmath("SCALE", _named(t, "pelt_lift", "FLOAT_VECTOR").outputs["Attribute"],
+                   scale=_named(t, "pelt_lift_h").outputs["Attribute"]), lift.inputs["Offset"])
+    out = lift.outputs[0]
+    for attr in ("pelt_lift", "pelt_lift_h", "pelt_base_pos", "pelt_fin"):
+        rm = t.node("GeometryNodeRemoveAttribute")
+        t.link(out, rm.inputs["Geometry"])
+        rm.inputs["Name"].default_value = attr
+        out = rm.outputs[0]
+    t.link(out, go.inputs["Geometry"])
     return tree
 
 

@@ -46,7 +46,7 @@ def evaluate(obj, repeat=3):
         dg.update()
         n = len(obj.evaluated_get(dg).data.vertices)
         times.append(time.perf_counter() - t)
-    return float(np.median(times)), n
+    return float(np.median(times)), n  # noqa: RET504
 
 
 def surface(segments, rings):
@@ -87,18 +87,26 @@ def main(argv=None):
     # 1. the coat against the Array modifier at the same vertex count
     s = surface(seg, rings)
     fur = add_fur(s, shells=32, auto_shells=False)   # no camera in the scene: fins on every edge
-    t_fur, n_fur = evaluate(fur)
+    _, n_fur = evaluate(fur, repeat=1)
     base = len(s.data.vertices)
     arr = bpy.data.objects.new("Arrayed", s.data.copy())
     bpy.context.collection.objects.link(arr)
     mod = arr.modifiers.new("Array", "ARRAY")
     mod.count = math.ceil(n_fur / base)
     mod.use_relative_offset = False
-    t_arr, n_arr = evaluate(arr)
+    _, n_arr = evaluate(arr, repeat=1)
+    # This machine's speed drifts by 2x within a minute: time the two alternately and take the median of
+    # the paired ratios, so drift cancels instead of landing on one side.
+    pairs = [(evaluate(fur, repeat=1)[0], evaluate(arr, repeat=1)[0]) for _ in range(3 if args.quick else 15)]
+    ratios = sorted(f / a for f, a in pairs)
+    t_fur = float(np.median([f for f, _ in pairs]))
+    t_arr = float(np.median([a for _, a in pairs]))
     arr.hide_viewport = True
+    ratio = float(np.median(ratios)) * n_arr / n_fur
     print(f"surface {base} vertices, {len(s.data.edges)} edges")
-    print(f"1. 32 shells + fins: {n_fur} vertices in {t_fur:.3f} s; Array modifier: {n_arr} vertices in {t_arr:.3f} s")
-    print(f"   ratio {t_fur / t_arr * n_arr / n_fur:.2f} per vertex, {t_fur / t_arr:.2f} raw   (target <= 1.5)")
+    print(f"1. 32 shells + fins: {n_fur} vertices in {t_fur:.3f} s; Array modifier: {n_arr} vertices in {t_arr:.3f} s (medians)")
+    print(f"   median paired ratio {ratio:.2f} per vertex (quartiles {ratios[len(ratios) // 4]:.2f} to "
+          f"{ratios[3 * len(ratios) // 4]:.2f})   (target <= 1.5)")
 
     # 2. live tweaks
     dg = bpy.context.evaluated_depsgraph_get()

@@ -7,7 +7,6 @@ BASE_NORMAL = "pelt_base_normal"  # point vector: the surface normal under this 
 UV = "pelt_uv"                    # corner 2-D vector: texture coordinates in tiles
 DENSITY = "pelt_density"          # point float: density mask value (1 where there is no mask)
 SHELL = "pelt_shell"              # point int: shell index 0 … S-1 (shells only)
-GROUP = "pelt_group"              # face int: which shell image (four slices each) a shell samples
 SHELL_COUNT = "pelt_shell_count"  # point float: shells drawn this frame (shells only)
 
 KIND_SHELL = 1

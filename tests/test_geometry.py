@@ -73,6 +73,18 @@ def test_shells_sit_at_exact_heights_along_normals():
     assert (kind == A.KIND_FIN).sum() == len(base.edges)
     for name in (A.TANGENT, A.BASE_NORMAL, A.UV, A.DENSITY):
         assert name in me.attributes
+    # each shell wears the material of the image holding its slice (four slices an image), fins the fin's
+    index = np.empty(len(me.polygons), np.int32)
+    me.polygons.foreach_get("material_index", index)
+    material = np.array([m.name if m else "" for m in me.materials])[index]
+    F = len(base.polygons)
+    shell_faces = np.flatnonzero(kind == A.KIND_SHELL)
+    fin_faces = np.flatnonzero(kind == A.KIND_FIN)
+    shell_of_face = (shell_faces - shell_faces[0]) // F if shell_faces[0] > fin_faces.max() else shell_faces // F
+    for k in range(8):
+        names = set(material[shell_faces[shell_of_face == k]])
+        assert names == {f"Pelt {fur.name} Shells {k // 4}"}, (k, names)
+    assert set(material[fin_faces]) == {f"Pelt {fur.name} Fin"}
     assert not any(name.startswith("pelt_v") or name == "pelt_length" for name in me.attributes.keys())
 
 
