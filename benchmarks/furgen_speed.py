@@ -47,15 +47,19 @@ def main(argv=None):
     repeat = 1 if args.quick else 3
     bear = furgen.PRESETS["bear"]
     furgen.generate(bear.replace(resolution=64), rng=0)   # warm imports and caches
-    gen = best_of(lambda: furgen.generate(bear, rng=0), repeat)
-    base = min(baseline(bear)[0] for _ in range(repeat))
+    # alternate the two and take medians: this machine's speed drifts within a run
+    pairs = [(best_of(lambda: furgen.generate(bear, rng=0), 1), baseline(bear)[0]) for _ in range(repeat + 2)]
+    gen = float(np.median([g for g, _ in pairs]))
+    base = float(np.median([b for _, b in pairs]))
+    ratio = float(np.median([g / b for g, b in pairs]))
     out_bytes = baseline(bear)[1]
     tracemalloc.start()
     furgen.generate(bear, rng=0)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     print(f"bear preset: {bear.shells} shells at {bear.resolution}^2, {bear.strand_count} hairs a tile")
-    print(f"  generate {gen:.3f} s   baseline {base:.4f} s   ratio {gen / base:.1f}   (targets: <= 1.0 s, ratio <= 30)")
+    print(f"  generate {gen:.3f} s   baseline {base:.4f} s (medians of {len(pairs)})   median paired ratio {ratio:.1f}"
+          f"   (targets: <= 1.0 s, ratio <= 30)")
     print(f"  peak memory {peak / 2**20:.0f} MiB = {peak / out_bytes:.2f} x output ({out_bytes / 2**20:.0f} MiB)   (target <= 3)")
     print()
     shells_grid = (8, 32) if args.quick else (8, 16, 32, 64)

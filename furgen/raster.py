@@ -164,8 +164,8 @@ def _resolve(cov, wm, wmt, params: FurParams, fallback_t, out):
     tb = np.empty(cov.shape, dtype=np.float32)
     b[:] = mean_b.astype(np.float32)[:, None]
     tb[:] = mean_tb.astype(np.float32)[:, None]
-    np.divide(wm.astype(np.float32), cov32, out=b, where=has)
-    np.divide(wmt.astype(np.float32), cov32, out=tb, where=has)
+    np.divide(wm, cov, out=b, where=has, casting="unsafe")    # straight into float32: no copies
+    np.divide(wmt, cov, out=tb, where=has, casting="unsafe")
     channel = np.empty_like(b)
     for c in range(3):
         np.multiply(b, root[c], out=channel)
@@ -201,10 +201,10 @@ def _rasterise_shells(strands: Strands, params: FurParams):
             blocks = list(_splat_2d(xy[:, 0], xy[:, 1], radius, res))
             s = np.concatenate([b[0] for b in blocks])
             flat = np.concatenate([b[1] for b in blocks])
-            flat += layer[s] * (res * res)
+            flat += (layer * (res * res))[s]          # per-crossing values first: one gather each
             w = np.concatenate([b[2] for b in blocks])
             cov = np.bincount(flat, w, n_tex)
-            w *= brightness[who[s]]
+            w *= brightness[who][s]
             wm = np.bincount(flat, w, n_tex)
             w *= t[s]
             wmt = np.bincount(flat, w, n_tex)
