@@ -180,6 +180,23 @@ def test_subtexel_hair_keeps_fractional_coverage():
     assert 1 <= (a > 0).sum() <= 9
 
 
+def test_outputs_tile_seamlessly():
+    # Hairs that cross the tile's edge continue on the other side: the step across the seam is no
+    # larger than between any two neighbouring columns or rows inside the tile.
+    p = small(resolution=64, density=600, thickness_base=0.03, thickness_tip=0.03, tilt=Param.uniform(0, 60),
+              azimuth=Param.uniform(-180, 180))
+    tex = furgen.generate(p, rng=8)
+    a = tex.shells[0, ..., 3]
+    for img in (a, a.T):
+        inner = np.abs(np.diff(img, axis=1)).mean()
+        seam = np.abs(img[:, 0] - img[:, -1]).mean()
+        assert seam < 1.5 * inner
+    fin = tex.fin[..., 3]
+    assert np.abs(fin[:, 0] - fin[:, -1]).mean() < 1.5 * np.abs(np.diff(fin, axis=1)).mean()
+    # hairs do reach across the edge: coverage sits in the first and last columns
+    assert a[:, 0].sum() > 0 and a[:, -1].sum() > 0
+
+
 def test_short_strand_absent_from_higher_slices():
     p = small(shells=8, length=0.5, tilt=0.0)
     a = furgen.generate(p, rng=0).shells[..., 3]
