@@ -96,6 +96,15 @@ def _delete(t, geo, selection, domain, mode="ALL"):
     return n.outputs[0]
 
 
+def _remove(t, geo, names):
+    for name in names:
+        rm = t.node("GeometryNodeRemoveAttribute")
+        t.link(geo, rm.inputs["Geometry"])
+        rm.inputs["Name"].default_value = name
+        geo = rm.outputs[0]
+    return geo
+
+
 def _sample(t, geo, value, index, data_type):
     n = t.node("GeometryNodeSampleIndex", data_type=data_type, domain="POINT")
     t.link(geo, n.inputs["Geometry"])
@@ -195,18 +204,12 @@ def _build_core(t: Tree):
     chosen = _switch(t, "FLOAT", only_silhouette, 1.0, t.math("MAXIMUM", silhouette, boundary))
     chosen = t.math("MULTIPLY", chosen, I["Fins"])
 
-    # Edge data must be stored on the mesh's edges: on the point cloud the edge fields read nothing.
-    # Extrude the chosen edges along the vertices' averaged normals: one native pass, fins sharing their
-    # vertices the way the skin does (far cheaper than a quad instance per edge).
-    # Only the chosen edges, as a wire mesh (the test above needs the faces, so it is stored first):
-    # extruding bare edges makes just the fin quads, with nothing to delete afterwards.
+    # The chosen edges as a wire mesh (the test above needs the faces, so its result is stored on the
+    # edges first), extruded along the vertices' averaged normals in one native pass: just the fin
+    # quads, sharing vertices as the skin does, with nothing to delete afterwards.
     fin_src = _store(t, skin, "pelt_base_pos", t.node("GeometryNodeInputPosition").outputs[0], "FLOAT_VECTOR", "POINT")
     fin_src = _store(t, fin_src, "pelt_fin", chosen, "BOOLEAN", "EDGE")
-    for name in (A.UV, A.KIND):   # recomputed for fins: do not carry them through the extrusion
-        rm = t.node("GeometryNodeRemoveAttribute")
-        t.link(fin_src, rm.inputs["Geometry"])
-        rm.inputs["Name"].default_value = name
-        fin_src = rm.outputs[0]
+    fin_src = _remove(t, fin_src, (A.UV, A.KIND))   # recomputed for fins: not worth carrying through
     fin_src = _delete(t, fin_src, True, "FACE", "ONLY_FACE")
     keep = _named(t, "pelt_fin", "BOOLEAN").outputs["Attribute"]
     fin_src = _delete(t, fin_src, t.math("LESS_THAN", keep, 0.5), "EDGE", "EDGE_FACE")
@@ -301,12 +304,7 @@ def wrapper_group(name: str, shell_materials, fin_material, slices: int):
     t.link(real.outputs[0], lift.inputs["Geometry"])
     t.link(t.vmath("SCALE", _named(t, "pelt_lift", "FLOAT_VECTOR").outputs["Attribute"],
                    scale=_named(t, "pelt_lift_h").outputs["Attribute"]), lift.inputs["Offset"])
-    out = lift.outputs[0]
-    for attr in ("pelt_lift", "pelt_lift_h", "pelt_base_pos", "pelt_fin"):
-        rm = t.node("GeometryNodeRemoveAttribute")
-        t.link(out, rm.inputs["Geometry"])
-        rm.inputs["Name"].default_value = attr
-        out = rm.outputs[0]
+    out = _remove(t, lift.outputs[0], ("pelt_lift", "pelt_lift_h", "pelt_base_pos", "pelt_fin"))
     t.link(out, go.inputs["Geometry"])
     return tree
 

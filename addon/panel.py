@@ -36,8 +36,9 @@ class PELT_PT_fur(bpy.types.Panel):
             col.prop(s, "pixels_per_shell")
         col.prop(s, "fins")
         col.prop(s, "silhouette_fins")
-        col.prop_search(s, "density_mask", s.surface, "vertex_groups") if s.surface else None
-        col.prop_search(s, "length_map", s.surface, "vertex_groups") if s.surface else None
+        if s.surface is not None:   # masks name the surface's vertex groups (or any attribute)
+            col.prop_search(s, "density_mask", s.surface, "vertex_groups")
+            col.prop_search(s, "length_map", s.surface, "vertex_groups")
         box = layout.box()
         for key in ("root_color", "tip_color", "self_shadow", "sheen_strength", "shininess", "shell_fade_angle", "fin_fade_angle"):
             box.prop(s, key)
