@@ -59,9 +59,8 @@ def uv_scale(surface, uv_map: str, tile_size: float) -> float:
     me.vertices.foreach_get("co", co)
     uv = np.empty(len(me.loops) * 2, np.float32)
     uv_layer.data.foreach_get("uv", uv)
-    scale = np.abs(np.asarray(surface.matrix_world.to_scale()))
-    positions = co.reshape(-1, 3) * scale   # fur height and tiles are measured on the scaled surface
-    density = furgen.uv_density(positions, tris.reshape(-1, 3), uv.reshape(-1, 2)[loops].reshape(-1, 3, 2))
+    # in the surface's own space, like the height and the fins: the whole coat scales with its object
+    density = furgen.uv_density(co.reshape(-1, 3), tris.reshape(-1, 3), uv.reshape(-1, 2)[loops].reshape(-1, 3, 2))
     return density / tile_size if density > 0 else 1.0 / tile_size
 
 
