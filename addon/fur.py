@@ -287,6 +287,7 @@ def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFA
         fur.matrix_parent_inverse.identity()
         fur.matrix_basis.identity()
     try:
+        fur["pelt_quiet"] = True   # property callbacks wait: the coat is built once, at the end
         s = fur.pelt
         s.is_fur = True
         s.surface = surface
@@ -308,12 +309,20 @@ def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFA
                 setattr(s, key, overrides[key])
         s.uv_map = overrides.get("uv_map") or (surface.data.uv_layers.active.name if surface.data.uv_layers.active else "")
         s.uv_scale = uv_scale(surface, s.uv_map, s.tile_size)
+        del fur["pelt_quiet"]
         build(context, fur, progress)
     except Exception:
         if made:
             remove(fur)
+        elif "pelt_quiet" in fur:
+            del fur["pelt_quiet"]
         raise
     return fur
+
+
+def listening(fur) -> bool:
+    """Whether property changes on ``fur`` should update it now (not while create() writes them)."""
+    return fur.pelt.is_fur and "pelt_quiet" not in fur
 
 
 def remove(fur):

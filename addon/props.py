@@ -20,19 +20,19 @@ def _presets(_self, _context):
 
 def _geometry(self, _context):
     from . import fur
-    if self.is_fur:
+    if fur.listening(self.id_data):
         fur.sync_geometry(self.id_data)
 
 
 def _materials(self, context):
     from . import fur
-    if self.is_fur:
+    if fur.listening(self.id_data):
         fur.sync_materials(self.id_data, context)
 
 
 def _shininess(self, context):
     from . import bake, fur
-    if self.is_fur:
+    if fur.listening(self.id_data):
         if fur.sharers(self.id_data):
             fur.build(context, self.id_data)   # the lookup texture is shared: get one of its own
         else:

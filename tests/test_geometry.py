@@ -346,6 +346,9 @@ def test_identical_coats_share_and_part_when_one_changes():
     add_fur(c, shells=4, auto_shells=False)
     fc = coat(c)
     assert fc["pelt_materials"] == fa["pelt_materials"]
+    before = datablock_names()
+    add_fur(c, shells=4, auto_shells=False)   # re-running on a sharing coat keeps sharing, makes nothing
+    assert coat(c)["pelt_materials"] == fa["pelt_materials"] and datablock_names() == before
     activate(fa)
     bpy.ops.pelt.remove_fur()
     names = datablock_names()
