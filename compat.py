@@ -17,7 +17,3 @@ def set_dithered(material) -> None:
     if hasattr(material, "use_transparent_shadow"):
         material.use_transparent_shadow = True
 
-
-def image_pixels_set(image, flat) -> None:
-    image.pixels.foreach_set(flat)
-    image.update()

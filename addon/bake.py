@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import bpy
 
-from .. import compat
 from ..shaders import attributes as A
 
 
@@ -29,8 +28,8 @@ def _image(name, width, height, *, float_buffer=False):
 
 
 def _write(im, rgba: np.ndarray):
-    flat = np.ascontiguousarray(rgba, dtype=np.float32).reshape(-1)
-    compat.image_pixels_set(im, flat)
+    im.pixels.foreach_set(np.ascontiguousarray(rgba, dtype=np.float32).reshape(-1))
+    im.update()
     im.pack()
 
 
@@ -49,11 +48,13 @@ def bake(owner: str, textures, lod: int = 0) -> dict:
     bytes they hold."""
     from .. import furgen
 
-    shells, fin, color = textures.shells, textures.fin, textures.color
-    if lod > 0:
-        shells = furgen.mip_chain(shells)[min(lod, int(np.log2(shells.shape[1])))]
-        fin = furgen.mip_chain(fin)[min(lod, len(furgen.mip_chain(fin)) - 1)]
-        color = furgen.mip_chain(color)[min(lod, int(np.log2(color.shape[0])))]
+    def level(image):   # mip level ``lod``, or the smallest there is
+        if lod <= 0:
+            return image
+        chain = furgen.mip_chain(image)
+        return chain[min(lod, len(chain) - 1)]
+
+    shells, fin, color = level(textures.shells), level(textures.fin), level(textures.color)
     count, res = shells.shape[0], shells.shape[1]
     groups = -(-count // A.SLICES_PER_IMAGE)
     names = image_names(owner, groups)
@@ -61,15 +62,11 @@ def bake(owner: str, textures, lod: int = 0) -> dict:
     padded = np.zeros((groups * A.SLICES_PER_IMAGE, res, res), np.float32)
     padded[:count] = alpha
     images = []
+    per = A.SLICES_PER_IMAGE
     for g, name in enumerate(names["shells"]):
         im = _image(name, res, res)
-        _write(im, np.moveaxis(padded[g * 4:(g + 1) * 4], 0, -1))
+        _write(im, np.moveaxis(padded[g * per:(g + 1) * per], 0, -1))
         images.append(im)
-    # drop images of slice groups this coat no longer has
-    k = groups
-    while (stale := bpy.data.images.get(f"Pelt {owner} Shells {k}")) is not None:
-        bpy.data.images.remove(stale)
-        k += 1
     fin_im = _image(names["fin"], fin.shape[1], fin.shape[0])
     _write(fin_im, fin)
     color_im = _image(names["color"], color.shape[1], color.shape[0])

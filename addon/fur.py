@@ -38,7 +38,8 @@ def check_surface(obj):
 
 def estimate(surface, shells: int, fins: bool) -> int:
     me = surface.data
-    return _furgen().coat_vertex_count(len(me.vertices), len(me.edges), shells, fins)
+    from .. import furgen
+    return furgen.coat_vertex_count(len(me.vertices), len(me.edges), shells, fins)
 
 
 def uv_scale(surface, uv_map: str, tile_size: float) -> float:
@@ -119,8 +120,12 @@ def owner_of(fur) -> str:
     return fur.get("pelt_owner", fur.name)
 
 
+def _is_coat(obj) -> bool:
+    return obj.type == "MESH" and obj.pelt.is_fur
+
+
 def _all_coats():
-    return [o for o in bpy.data.objects if o.type == "MESH" and o.pelt.is_fur]
+    return [o for o in bpy.data.objects if _is_coat(o)]
 
 
 def sharers(fur):
@@ -217,9 +222,9 @@ def build(context, fur, progress=None):
     step(0.8)
     lights = M.lights_group(f"Pelt Lights {owner}", baked["lut"], context.scene)
     mat_settings = material_settings(s)
-    shell_mats = [M.shell_material(f"Pelt {owner} Shells {i}", key, im, i, baked["slices"], baked["color"], lights, mat_settings)
+    shell_mats = [M.shell_material(f"Pelt {owner} Shells {i}", im, i, baked["slices"], baked["color"], lights, mat_settings)
                   for i, im in enumerate(baked["shells"])]
-    fin_mat = M.fin_material(f"Pelt {owner} Fin", key, baked["fin"], baked["mean_brightness"], lights, mat_settings)
+    fin_mat = M.fin_material(f"Pelt {owner} Fin", baked["fin"], baked["mean_brightness"], lights, mat_settings)
     names = [m.name for m in shell_mats] + [fin_mat.name]
     fur["pelt_materials"] = names
     fur["pelt_owner"] = owner
@@ -341,7 +346,7 @@ def remove(fur):
 
 
 def coats(scene):
-    return [o for o in scene.objects if o.type == "MESH" and o.pelt.is_fur]
+    return [o for o in scene.objects if _is_coat(o)]
 
 
 def refresh_lights(scene) -> int:
@@ -379,7 +384,3 @@ def bake_to_mesh(context, fur):
     fur["pelt_baked"] = True
     return mesh
 
-
-def _furgen():
-    from .. import furgen
-    return furgen

@@ -160,12 +160,11 @@ def lights_group(name: str, lut_image, scene):
     return tree
 
 
-def _material(name, key):
+def _material(name):
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     mat.use_nodes = True
     compat.set_dithered(mat)
     mat.use_backface_culling = False
-    mat["pelt_key"] = key
     return mat
 
 
@@ -197,10 +196,10 @@ def _common(t: Tree, lights, settings):
     return shade, uv, height
 
 
-def shell_material(name, key, image, group_index, slices, color_image, lights, settings):
+def shell_material(name, image, group_index, slices, color_image, lights, settings):
     """Shells whose slice lies in ``image`` (four slices, one per channel): picks the channel of
     slice ceil(h * slices) - 1, so each slice keeps its own mip chain."""
-    mat = _material(name, key)
+    mat = _material(name)
     t = Tree(mat.node_tree)
     shade, uv, height = _common(t, lights, settings)
     tex = t.node("ShaderNodeTexImage", image=image, interpolation="Linear", extension="REPEAT")
@@ -232,8 +231,8 @@ def _red(t, tex_node):
     return sep.outputs[0]
 
 
-def fin_material(name, key, fin_image, color_brightness, lights, settings):
-    mat = _material(name, key)
+def fin_material(name, fin_image, color_brightness, lights, settings):
+    mat = _material(name)
     t = Tree(mat.node_tree)
     shade, uv, _height = _common(t, lights, settings)
     tex = t.node("ShaderNodeTexImage", image=fin_image, interpolation="Linear", extension="REPEAT")

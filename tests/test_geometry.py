@@ -320,7 +320,7 @@ def test_rerun_updates_and_remove_leaves_no_orphans():
     made = {n for k in ("materials", "images", "node_groups") for n in again[k]} - {n for k in ("materials", "images", "node_groups") for n in before[k]}
     assert all("Bunny Fur" in n or n in ("Pelt Coat", "Pelt Fur Shading") for n in made), made
     assert len([n for n in again["materials"] if "Shells" in n]) == 3   # 12 slices, four to an image
-    assert len(first["materials"]) == len(again["materials"]) - 1 + 0 or True
+    assert len(again["materials"]) == len(first["materials"]) + 1   # 8 -> 12 slices: one more image
     activate(coat(s))
     assert bpy.ops.pelt.remove_fur() == {"FINISHED"}
     after = datablock_names()
