@@ -7,12 +7,14 @@ import bpy
 
 from ..shaders import attributes as A
 
+ROLE = "pelt_role"   # ID property naming what a datablock is to its coat (for people and for checks)
 
-def _image(name, width, height, *, float_buffer=False):
-    im = bpy.data.images.get(name)
-    if im is not None and (bool(im.is_float) != float_buffer):
-        bpy.data.images.remove(im)
-        im = None
+
+def _image(name, width, height, *, float_buffer=False, existing=None):
+    """``existing`` updated in place when it can be (same kind), else a new image."""
+    im = existing
+    if im is not None and bool(im.is_float) != float_buffer:
+        im = None   # the caller drops the old one once no coat points to it
     if im is None:
         im = bpy.data.images.new(name, width, height, alpha=True, float_buffer=float_buffer)
     # only when they differ: setting either reloads a packed image (undoing a resize)
@@ -27,26 +29,20 @@ def _image(name, width, height, *, float_buffer=False):
     return im
 
 
-def _write(im, rgba: np.ndarray):
+def _write(im, rgba: np.ndarray, role: str):
     im.pixels.foreach_set(np.ascontiguousarray(rgba, dtype=np.float32).reshape(-1))
     im.update()
     im.pack()
+    im[ROLE] = role
 
 
-def image_names(owner: str, shell_images: int) -> dict:
-    return {
-        "shells": [f"Pelt {owner} Shells {i}" for i in range(shell_images)],
-        "fin": f"Pelt {owner} Fin",
-        "color": f"Pelt {owner} Color",
-        "lut": f"Pelt {owner} LUT",
-    }
-
-
-def bake(owner: str, textures, lod: int = 0) -> dict:
-    """Make or update the images of one coat. Shell slices go four to an 8-bit RGBA image (one slice a
-    channel, so each keeps its own mip chain); the lookup texture is float. Returns the images and the
-    bytes they hold."""
+def bake_textures(label: str, textures, lod: int = 0, existing=None) -> dict:
+    """Make or update one coat's texture images. Shell slices go four to an 8-bit RGBA image (one slice a
+    channel, so each keeps its own mip chain). ``existing`` ({"shells": [...], "fin", "color"}) are the
+    coat's own images to rewrite in place; anything else is made new, named after ``label``."""
     from .. import furgen
+
+    existing = existing or {}
 
     def level(image):   # mip level ``lod``, or the smallest there is
         if lod <= 0:
@@ -56,34 +52,34 @@ def bake(owner: str, textures, lod: int = 0) -> dict:
 
     shells, fin, color = level(textures.shells), level(textures.fin), level(textures.color)
     count, res = shells.shape[0], shells.shape[1]
-    groups = -(-count // A.SLICES_PER_IMAGE)
-    names = image_names(owner, groups)
-    alpha = shells[..., 3]
-    padded = np.zeros((groups * A.SLICES_PER_IMAGE, res, res), np.float32)
-    padded[:count] = alpha
-    images = []
     per = A.SLICES_PER_IMAGE
-    for g, name in enumerate(names["shells"]):
-        im = _image(name, res, res)
-        _write(im, np.moveaxis(padded[g * per:(g + 1) * per], 0, -1))
+    groups = -(-count // per)
+    padded = np.zeros((groups * per, res, res), np.float32)
+    padded[:count] = shells[..., 3]
+    old = list(existing.get("shells", ()))
+    images = []
+    for g in range(groups):
+        im = _image(f"Pelt {label} Shells {g}", res, res, existing=old[g] if g < len(old) else None)
+        _write(im, np.moveaxis(padded[g * per:(g + 1) * per], 0, -1), f"Shells {g}")
         images.append(im)
-    fin_im = _image(names["fin"], fin.shape[1], fin.shape[0])
-    _write(fin_im, fin)
-    color_im = _image(names["color"], color.shape[1], color.shape[0])
-    _write(color_im, color)
-    lut_im = _image(names["lut"], textures.lut.shape[1], textures.lut.shape[0], float_buffer=True)
-    _write(lut_im, textures.lut)
-    nbytes = sum(im.size[0] * im.size[1] * 4 for im in (*images, fin_im, color_im)) + lut_im.size[0] * lut_im.size[1] * 16
-    return {"shells": images, "fin": fin_im, "color": color_im, "lut": lut_im, "bytes": nbytes,
-            "slices": count, "mean_brightness": float(color[..., 0].mean())}
+    fin_im = _image(f"Pelt {label} Fin", fin.shape[1], fin.shape[0], existing=existing.get("fin"))
+    _write(fin_im, fin, "Fin")
+    color_im = _image(f"Pelt {label} Color", color.shape[1], color.shape[0], existing=existing.get("color"))
+    _write(color_im, color, "Color")
+    nbytes = sum(im.size[0] * im.size[1] * 4 for im in (*images, fin_im, color_im))
+    stored = np.round(padded[:count] * 255.0) / 255.0   # as the 8-bit images hold them
+    return {"shells": images, "fin": fin_im, "color": color_im, "bytes": nbytes, "slices": count,
+            "mean_brightness": float(color[..., 0].mean()), "depths": furgen.slice_depths(stored)}
 
 
-def rebake_lut(owner: str, shininess: float):
+def bake_lut(label: str, size: int, shininess: float, existing=None):
+    """The float lookup texture (anisotropic lighting), made or rewritten in place."""
     from .. import furgen
 
-    im = bpy.data.images.get(image_names(owner, 0)["lut"])
-    if im is None:
-        return None
-    lut = furgen.anisotropic_lut(size=im.size[0], shininess=shininess)
-    _write(im, lut)
+    im = _image(f"Pelt {label} LUT", size, size, float_buffer=True, existing=existing)
+    _write(im, furgen.anisotropic_lut(size=size, shininess=shininess), "LUT")
     return im
+
+
+def image_bytes(im) -> int:
+    return im.size[0] * im.size[1] * (16 if im.is_float else 4)

@@ -1,7 +1,15 @@
-"""The life of a coat: create or update a fur object for a surface, rebuild it, bake it, remove it."""
+"""The life of a coat: create or update a fur object for a surface, build it, share it, bake it, remove it.
+
+Ownership is explicit: a coat's datablocks are the ID pointers in its settings (``fur.pelt``). Coats
+with equal settings point to the same datablocks, at three levels: the texture images (equal FurGen
+settings), the lookup texture and lights group (equal shininess), and the materials and node group
+(equal look). A coat that changes something it shares gets its own copy of that level first (copy on
+write); nothing a coat points to is ever removed, and what no holder points to any more is.
+"""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 
@@ -15,6 +23,7 @@ from . import bake as B
 from . import geometry as G
 
 DEFAULT_VERTEX_LIMIT = 20_000_000
+BAKED = "pelt_baked"   # ID property on an object that was a coat and was baked to a plain mesh
 
 
 class PeltError(ValueError):
@@ -23,6 +32,25 @@ class PeltError(ValueError):
 
 def fur_name(surface) -> str:
     return f"{surface.name} Fur"
+
+
+def is_coat(obj) -> bool:
+    return obj is not None and obj.type == "MESH" and obj.pelt.is_fur
+
+
+def all_coats():
+    return [o for o in bpy.data.objects if is_coat(o)]
+
+
+def coats(scene):
+    return [o for o in scene.objects if is_coat(o)]
+
+
+def coat_of(surface):
+    """The coat growing on ``surface`` (found by its Surface pointer, never by name)."""
+    if surface is None:
+        return None
+    return next((o for o in all_coats() if o.pelt.surface == surface), None)
 
 
 def check_surface(obj):
@@ -37,8 +65,8 @@ def check_surface(obj):
 
 
 def estimate(surface, shells: int, fins: bool) -> int:
-    me = surface.data
     from .. import furgen
+    me = surface.data
     return furgen.coat_vertex_count(len(me.vertices), len(me.edges), shells, fins)
 
 
@@ -78,14 +106,275 @@ def material_settings(settings) -> dict:
     return {key: (tuple(getattr(settings, key)) if "color" in key else getattr(settings, key)) for _, key, _ in M.SETTINGS}
 
 
-def _focal_driver(fur, mod, scene):
-    """Focal length in pixels from the scene camera and render size: a simple expression (no camera:
-    every variable reads 0, and max() keeps it from dividing by zero)."""
-    add_driver(fur, G.input_path(mod, "Focal Pixels"),
-               [(name, "SCENE", scene, path) for name, path in (
-                   ("lens", "camera.data.lens"), ("sensor", "camera.data.sensor_width"),
-                   ("resx", "render.resolution_x"), ("pct", "render.resolution_percentage"))],
-               "lens * resx * pct / max(sensor * 100, 1e-6)")
+def _digest(data) -> str:
+    return hashlib.sha1(json.dumps(data, sort_keys=True, default=list).encode()).hexdigest()
+
+
+def texture_key(fur) -> str:
+    """What the texture images depend on (not the colours, shininess or height: the shader and the
+    geometry apply those)."""
+    p = params_of(fur.pelt).to_json()
+    for live in ("root_color", "tip_color", "shininess", "lut_size", "memory_limit"):
+        p.pop(live, None)
+    return _digest({"params": p, "seed": fur.pelt.seed, "lod": fur.pelt.texture_lod})
+
+
+def lut_key(fur) -> str:
+    return _digest({"shininess": fur.pelt.shininess, "size": params_of(fur.pelt).lut_size})
+
+
+# --- what a coat holds ----------------------------------------------------------------------------
+
+def holders():
+    """Objects whose settings point to Pelt datablocks: live coats and coats baked to meshes."""
+    return [o for o in bpy.data.objects if o.type == "MESH" and (o.pelt.is_fur or BAKED in o)]
+
+
+def textures_of(fur):
+    s = fur.pelt
+    return [r.image for r in s.shell_images if r.image] + [im for im in (s.fin_image, s.color_image) if im]
+
+
+def materials_of(fur):
+    s = fur.pelt
+    return [r.material for r in s.shell_materials if r.material] + ([s.fin_material] if s.fin_material else [])
+
+
+def owned(fur):
+    """Every datablock ``fur`` points to."""
+    s = fur.pelt
+    out = textures_of(fur) + materials_of(fur)
+    out += [x for x in (s.lut, s.lights, s.wrapper) if x is not None]
+    return out
+
+
+def _shared(fur, item) -> bool:
+    """Whether another holder points to ``item`` too."""
+    return any(item in owned(o) for o in holders() if o != fur)
+
+
+def sharers(fur):
+    """Other holders pointing to any datablock ``fur`` points to."""
+    mine = set(owned(fur))
+    return [o for o in holders() if o != fur and mine & set(owned(o))]
+
+
+def _drop_orphans(candidates):
+    """Remove the datablocks among ``candidates`` that no holder points to any more."""
+    held = {x for o in holders() for x in owned(o)}
+    for item in candidates:
+        try:
+            if item in held:
+                continue
+            if isinstance(item, bpy.types.NodeTree):
+                bpy.data.node_groups.remove(item)
+            elif isinstance(item, bpy.types.Material):
+                bpy.data.materials.remove(item)
+            elif isinstance(item, bpy.types.Image):
+                bpy.data.images.remove(item)
+        except ReferenceError:   # already gone
+            pass
+
+
+def datablock_name(label: str, role: str) -> str:
+    """The (cosmetic) name of a coat's datablock from its role: "Pelt <coat> Shells 0", "Pelt Lights <coat>"…"""
+    if role == "wrapper":
+        return f"Pelt {label}"
+    if role == "lights":
+        return f"Pelt Lights {label}"
+    return f"Pelt {label} {role}"
+
+
+def _label(fur) -> str:
+    return fur.name
+
+
+def _set_textures(fur, baked):
+    s = fur.pelt
+    s.shell_images.clear()
+    for im in baked["shells"]:
+        s.shell_images.add().image = im
+    s.fin_image = baked["fin"]
+    s.color_image = baked["color"]
+
+
+def _copy_textures(fur, donor):
+    s, d = fur.pelt, donor.pelt
+    s.shell_images.clear()
+    for r in d.shell_images:
+        s.shell_images.add().image = r.image
+    s.fin_image, s.color_image = d.fin_image, d.color_image
+    s.fin_brightness, s.lean, s.texture_key, s.baked_slices = d.fin_brightness, d.lean, d.texture_key, d.baked_slices
+    s.slice_depths = d.slice_depths
+
+
+def _set_materials(fur, shell_mats, fin_mat, wrapper):
+    s = fur.pelt
+    s.shell_materials.clear()
+    for m in shell_mats:
+        s.shell_materials.add().material = m
+    s.fin_material = fin_mat
+    s.wrapper = wrapper
+    mod = fur.modifiers.get("Pelt") or fur.modifiers.new("Pelt", "NODES")
+    mod.node_group = wrapper
+    fur.data.materials.clear()
+    for m in shell_mats + [fin_mat]:
+        fur.data.materials.append(m)
+
+
+def _texture_bytes(fur) -> int:
+    s = fur.pelt
+    return sum(B.image_bytes(im) for im in textures_of(fur)) + (B.image_bytes(s.lut) if s.lut else 0)
+
+
+# --- building ---------------------------------------------------------------------------------------
+
+def _build_textures(fur, step):
+    from .. import furgen
+
+    s = fur.pelt
+    key = texture_key(fur)
+    donor = next((o for o in holders() if o != fur and o.pelt.texture_key == key and o.pelt.color_image), None)
+    if donor is not None:
+        _copy_textures(fur, donor)
+        return
+    params = params_of(s)
+    step(0.05)
+    tex = furgen.generate(params, rng=s.seed)
+    step(0.6)
+    mine = textures_of(fur)
+    existing = None if any(_shared(fur, im) for im in mine) else {
+        "shells": [r.image for r in s.shell_images], "fin": s.fin_image, "color": s.color_image}
+    baked = B.bake_textures(_label(fur), tex, lod=s.texture_lod, existing=existing)
+    _set_textures(fur, baked)
+    s.fin_brightness = baked["mean_brightness"]
+    s.slice_depths = json.dumps([round(float(x), 6) for x in baked["depths"]])
+    s.lean = float(np.linalg.norm(tex.lean))
+    s.texture_key = key
+    s.baked_slices = baked["slices"]
+    return tex
+
+
+def _build_lut(fur, scene):
+    s = fur.pelt
+    key = lut_key(fur)
+    donor = next((o for o in holders() if o != fur and o.pelt.lut_key == key and o.pelt.lut and o.pelt.lights), None)
+    if donor is not None:
+        s.lut, s.lights, s.lut_key = donor.pelt.lut, donor.pelt.lights, key
+        return
+    params = params_of(s)
+    lut = s.lut if (s.lut is not None and not _shared(fur, s.lut)) else None
+    s.lut = B.bake_lut(_label(fur), params.lut_size, s.shininess, existing=lut)
+    lights = s.lights if (s.lights is not None and not _shared(fur, s.lights)) else None
+    s.lights = M.lights_group(datablock_name(_label(fur), "lights"), s.lut, scene, existing=lights)
+    s.lights[B.ROLE] = "lights"
+    s.lut_key = key
+
+
+def _build_materials(fur):
+    """Materials and the wrapper group for the coat's current textures and lights (shared with a coat
+    that has the very same images, lights and look)."""
+    s = fur.pelt
+    shells = [r.image for r in s.shell_images]
+    donor = next((o for o in holders() if o != fur and o.pelt.is_fur and o.pelt.wrapper is not None
+                  and [r.image for r in o.pelt.shell_images] == shells and o.pelt.lights == s.lights
+                  and len(o.pelt.shell_materials) == len(shells)), None)
+    if donor is not None:
+        _set_materials(fur, materials_of(donor)[:-1], donor.pelt.fin_material, donor.pelt.wrapper)
+        return
+    slices = _baked_slices(fur)
+    own = [m for m in materials_of(fur) if not _shared(fur, m)]
+    reuse = {m.get(B.ROLE): m for m in own}
+    label = _label(fur)
+    shell_mats = []
+    for i, im in enumerate(shells):
+        role = f"Shells {i}"
+        m = M.shell_material(datablock_name(label, role), im, i, slices, s.color_image, s.lights, existing=reuse.get(role))
+        m[B.ROLE] = role
+        shell_mats.append(m)
+    fin_mat = M.fin_material(datablock_name(label, "Fin"), s.fin_image, s.fin_brightness, s.lights, existing=reuse.get("Fin"))
+    fin_mat[B.ROLE] = "Fin"
+    wrapper = s.wrapper if (s.wrapper is not None and not _shared(fur, s.wrapper)) else None
+    wrapper = G.wrapper_group(datablock_name(label, "wrapper"), shell_mats, fin_mat, slices, _depths(fur), existing=wrapper)
+    wrapper[B.ROLE] = "wrapper"
+    _set_materials(fur, shell_mats, fin_mat, wrapper)
+
+
+def _depths(fur):
+    """Mean optical depth of each baked slice (what each shell stands for is weighed by it)."""
+    return json.loads(fur.pelt.slice_depths) if fur.pelt.slice_depths else []
+
+
+def _baked_slices(fur) -> int:
+    """Slices the coat's shell images hold (the last image may hold fewer than four)."""
+    return fur.pelt.baked_slices or fur.pelt.slices
+
+
+def build(context, fur, progress=None):
+    """(Re)generate what the coat's settings need: textures, lookup texture, materials and groups."""
+    s = fur.pelt
+    step = progress or (lambda _v: None)
+    before = owned(fur)
+    tex = _build_textures(fur, step)
+    step(0.8)
+    _build_lut(fur, context.scene)
+    _build_materials(fur)
+    s.texture_bytes = _texture_bytes(fur)
+    M.apply_look(fur, material_settings(s))
+    sync_geometry(fur)
+    _focal_driver(fur, context.scene)
+    check_cycles_bounces(context.scene, fur)
+    _drop_orphans(before)
+    scan_shot(context.scene, [fur])
+    step(1.0)
+    return tex
+
+
+def _own_materials(fur):
+    """Give ``fur`` its own materials and wrapper if it shares them (the textures stay shared)."""
+    s = fur.pelt
+    mats = materials_of(fur)
+    if not mats or not any(_shared(fur, m) for m in mats + [s.wrapper]):
+        return False
+    copies = []
+    for m in mats:
+        c = m.copy()
+        c.name = datablock_name(_label(fur), m.get(B.ROLE, "Fin"))
+        copies.append(c)
+    wrapper = G.wrapper_group(datablock_name(_label(fur), "wrapper"), copies[:-1], copies[-1], _baked_slices(fur), _depths(fur))
+    wrapper[B.ROLE] = "wrapper"
+    _set_materials(fur, copies[:-1], copies[-1], wrapper)
+    sync_geometry(fur)
+    return True
+
+
+def sync_materials(fur):
+    """Live look parameters: written where the coat's materials read them (its own custom
+    properties), so no material, texture or geometry changes, shared or not."""
+    M.apply_look(fur, material_settings(fur.pelt))
+    mod = fur.modifiers.get("Pelt")
+    if mod is not None and mod.node_group is not None:
+        G.set_input(mod, "Fin Fade Angle", fur.pelt.fin_fade_angle)   # silhouette fins follow the fade
+        fur.update_tag()
+
+
+def rebake_lut(fur, scene):
+    """Shininess: rewrite only the small lookup texture (its own copy first, if it is shared)."""
+    s = fur.pelt
+    before = owned(fur)
+    if s.lut is None or s.lights is None or _shared(fur, s.lut):
+        s.lut_key = ""
+        _build_lut(fur, scene)         # a lookup texture and lights group of its own
+        _own_materials(fur)
+        for mat in materials_of(fur):
+            node = mat.node_tree.nodes.get("Pelt Lights")
+            if node is not None:
+                node.node_tree = s.lights
+    else:
+        B.bake_lut(_label(fur), s.lut.size[0], s.shininess, existing=s.lut)
+        s.lut_key = lut_key(fur)
+    _drop_orphans(before)
+    return s.lut
 
 
 def sync_geometry(fur):
@@ -94,12 +383,17 @@ def sync_geometry(fur):
     mod = fur.modifiers.get("Pelt")
     if mod is None or mod.node_group is None:
         return
+    slices = _baked_slices(fur)
+    mode = {"OFF": G.STABLE_OFF, "RENDERS": G.STABLE_RENDERS, "ALWAYS": G.STABLE_ALWAYS}[s.stable_mode]
     values = {
-        "Surface": s.surface, "Height": s.height, "Shells": s.shells, "Auto Shells": s.auto_shells,
-        "Min Shells": s.min_shells, "Max Shells": max(s.min_shells, s.max_shells), "Pixels Per Shell": s.pixels_per_shell,
-        "Fins": s.fins, "Silhouette Fins": s.silhouette_fins, "Fin Margin": s.fin_margin,
+        "Surface": s.surface, "Slices": slices, "Height": s.height,
+        "Viewport Shells": min(s.viewport_shells, slices), "Render Shells": min(s.render_shells, slices),
+        "Auto Shells": s.auto_shells, "Min Shells": s.min_shells, "Max Shells": max(s.min_shells, s.max_shells),
+        "Pixels Per Shell": s.pixels_per_shell, "Stable Mode": mode, "Stable Shells": s.stable_shells,
+        "Fins": s.fins, "Silhouette Fins": s.silhouette_fins, "Fin Fade Angle": s.fin_fade_angle,
         "Density Mask": s.density_mask, "Length Map": s.length_map, "UV Map": s.uv_map,
-        "Tile Size": s.tile_size, "UV Scale": s.uv_scale, "Tilt": s.tilt,
+        "Tile Size": s.tile_size, "UV Scale": s.uv_scale, "Lean": s.lean, "Comb Angle": s.comb_angle,
+        "Comb Map": s.comb_map,
     }
     for name, value in values.items():
         G.set_input(mod, name, value)
@@ -107,146 +401,24 @@ def sync_geometry(fur):
     fur.update_tag()
 
 
-def coat_key(fur) -> str:
-    """Everything the coat's textures, materials and groups depend on: equal keys can share them."""
-    import hashlib
-    s = fur.pelt
-    data = {"params": params_of(s).to_json(), "seed": s.seed, "lod": s.texture_lod, "material": material_settings(s)}
-    return hashlib.sha1(json.dumps(data, sort_keys=True, default=list).encode()).hexdigest()
-
-
-def owner_of(fur) -> str:
-    """The coat whose name the datablocks this coat uses are named after (itself unless it shares)."""
-    return fur.get("pelt_owner", fur.name)
-
-
-def _is_coat(obj) -> bool:
-    return obj.type == "MESH" and obj.pelt.is_fur
-
-
-def _all_coats():
-    return [o for o in bpy.data.objects if _is_coat(o)]
-
-
-def sharers(fur):
-    """Other coats using the same datablocks as ``fur``."""
-    owner = owner_of(fur)
-    return [o for o in _all_coats() if o != fur and owner_of(o) == owner]
-
-
-def _datablocks(owner):
-    """(collection, datablock) pairs named after ``owner`` (exact names: "A Fur" never matches "A Fur 2")."""
-    import re
-    mine = re.compile(rf"Pelt {re.escape(owner)} (Shells \d+|Fin|Color|LUT)")
-    found = [(bpy.data.images, im) for im in bpy.data.images if mine.fullmatch(im.name)]
-    found += [(bpy.data.materials, m) for m in bpy.data.materials if mine.fullmatch(m.name)]
-    found += [(bpy.data.node_groups, g) for g in bpy.data.node_groups
-              if g.name in (f"Pelt {owner}", f"Pelt Lights {owner}")]
-    return found
-
-
-def _hand_over(fur):
-    """If other coats share what ``fur`` owns, rename it after one of them before ``fur`` changes or goes."""
-    if owner_of(fur) != fur.name:
-        return
-    others = sharers(fur)
-    if not others:
-        return
-    heir = others[0].name
-    for _coll, item in _datablocks(fur.name):
-        item.name = item.name.replace(f"Pelt {fur.name} ", f"Pelt {heir} ").replace(
-            f"Pelt Lights {fur.name}", f"Pelt Lights {heir}").replace(f"Pelt {fur.name}", f"Pelt {heir}")
-    for o in others + [fur]:
-        o["pelt_owner"] = heir
-        o["pelt_materials"] = [n.replace(f"Pelt {fur.name} ", f"Pelt {heir} ") for n in o.get("pelt_materials", [])]
-
-
-def _drop_unused(owner):
-    """Remove what is named after ``owner`` and no longer used, users before what they use."""
-    def rank(pair):   # wrapper group -> materials -> lights group -> images
-        coll, item = pair
-        if coll == bpy.data.node_groups:
-            return 2 if item.name.startswith("Pelt Lights") else 0
-        return 1 if coll == bpy.data.materials else 3
-
-    for coll, item in sorted(_datablocks(owner), key=rank):
-        if item.users == 0:
-            coll.remove(item)
-
-
-def sync_materials(fur, context=None):
-    """Live material parameters. A coat that shares its materials gets its own first (a rebuild)."""
-    if sharers(fur):
-        build(context or bpy.context, fur)
-        return
-    settings = material_settings(fur.pelt)
-    for slot in fur.get("pelt_materials", []):
-        mat = bpy.data.materials.get(slot)
-        if mat is not None:
-            M.apply_settings(mat, settings)
-
-
-def build(context, fur, progress=None):
-    """(Re)generate textures, images, materials and node groups of ``fur`` from its settings."""
-    from .. import furgen
-
-    s = fur.pelt
-    step = progress or (lambda _v: None)
-    key = coat_key(fur)
-    _hand_over(fur)   # others keep what they share with this coat's old settings
-    previous = owner_of(fur)
-    donor = next((o for o in _all_coats() if o != fur and o.get("pelt_key") == key and o.get("pelt_materials")), None)
-    mod = fur.modifiers.get("Pelt") or fur.modifiers.new("Pelt", "NODES")
-    if donor is not None:   # identical settings: use its textures, materials and groups
-        fur["pelt_owner"] = owner_of(donor)
-        fur["pelt_key"] = key
-        fur["pelt_materials"] = list(donor["pelt_materials"])
-        mod.node_group = donor.modifiers["Pelt"].node_group
-        fur.data.materials.clear()
-        for name in fur["pelt_materials"]:
-            fur.data.materials.append(bpy.data.materials[name])
-        s.texture_bytes = donor.pelt.texture_bytes
-        sync_geometry(fur)
-        _focal_driver(fur, mod, context.scene)
-        check_cycles_bounces(context.scene, fur)
-        if previous != owner_of(fur):
-            _drop_unused(previous)
-        step(1.0)
-        return None
-    params = params_of(s)
-    step(0.05)
-    tex = furgen.generate(params, rng=s.seed)
-    step(0.6)
-    owner = fur.name
-    baked = B.bake(owner, tex, lod=s.texture_lod)
-    step(0.8)
-    lights = M.lights_group(f"Pelt Lights {owner}", baked["lut"], context.scene)
-    mat_settings = material_settings(s)
-    shell_mats = [M.shell_material(f"Pelt {owner} Shells {i}", im, i, baked["slices"], baked["color"], lights, mat_settings)
-                  for i, im in enumerate(baked["shells"])]
-    fin_mat = M.fin_material(f"Pelt {owner} Fin", baked["fin"], baked["mean_brightness"], lights, mat_settings)
-    names = [m.name for m in shell_mats] + [fin_mat.name]
-    fur["pelt_materials"] = names
-    fur["pelt_owner"] = owner
-    fur["pelt_key"] = key
-    mod.node_group = G.wrapper_group(f"Pelt {owner}", shell_mats, fin_mat, baked["slices"])
-    fur.data.materials.clear()
-    for m in shell_mats + [fin_mat]:
-        fur.data.materials.append(m)
-    sync_geometry(fur)
-    _focal_driver(fur, mod, context.scene)
-    s.texture_bytes = baked["bytes"]
-    check_cycles_bounces(context.scene, fur)
-    if previous != owner:
-        _drop_unused(previous)
-    _drop_unused(owner)   # slice images and materials a smaller bake no longer has
-    step(1.0)
-    return baked
+def _focal_driver(fur, scene):
+    """Focal length in pixels from the scene camera and render size: a simple expression (no camera:
+    every variable reads 0, and max() keeps it from dividing by zero)."""
+    mod = fur.modifiers["Pelt"]
+    add_driver(fur, G.input_path(mod, "Focal Pixels"),
+               [(name, "SCENE", scene, path) for name, path in (
+                   ("lens", "camera.data.lens"), ("sensor", "camera.data.sensor_width"),
+                   ("resx", "render.resolution_x"), ("pct", "render.resolution_percentage"))],
+               "lens * resx * pct / max(sensor * 100, 1e-6)")
 
 
 def check_cycles_bounces(scene, fur):
-    """Shells need a transparent bounce each in Cycles: raise the limit if it is below the coat's."""
-    need = (max(fur.pelt.max_shells, fur.pelt.shells) if fur.pelt.auto_shells else fur.pelt.shells) + 8
+    """Shells need transparent bounces in Cycles: raise the limit if it is below the coat's. Coverage
+    converged at twice the shell count (32 shells face-on: 40 bounces drew 69 % of the coverage, 48
+    drew 86 %, 64 and more all of it), and fins add a few."""
+    s = fur.pelt
+    shells = min(max(s.max_shells, s.min_shells) if s.auto_shells else s.render_shells, _baked_slices(fur))
+    need = 2 * shells + 16
     cycles = getattr(scene, "cycles", None)
     if cycles is None or cycles.transparent_max_bounces >= need:
         return None
@@ -256,32 +428,112 @@ def check_cycles_bounces(scene, fur):
     return need
 
 
+# --- the shot scan (stable topology) ----------------------------------------------------------------
+
+def shot_range(scene, fur):
+    s = fur.pelt
+    if s.shot_start or s.shot_end:
+        return min(s.shot_start, s.shot_end), max(s.shot_start, s.shot_end)
+    return scene.frame_start, scene.frame_end
+
+
+def shot_signature(scene, fur) -> str:
+    start, end = shot_range(scene, fur)
+    cam = scene.camera.name if scene.camera else ""
+    return f"{start}:{end}:{cam}"
+
+
+def scan_shot(scene, furs=None) -> dict:
+    """Measure each stable Auto coat's wanted shell count on every frame of its shot and store the
+    largest (rounded up) as its stable count. One pass over the frames serves every coat; each coat
+    outputs only its measured skin meanwhile. Returns {coat name: stable count}."""
+    from .. import furgen
+
+    furs = [f for f in (furs if furs is not None else coats(scene)) if is_coat(f) and f.modifiers.get("Pelt")]
+    todo = [f for f in furs if f.pelt.auto_shells and f.pelt.stable_mode != "OFF" and scene.camera is not None]
+    for f in furs:
+        if f not in todo and f.pelt.stable_shells:
+            _set_stable(f, 0, "")
+    if not todo:
+        return {}
+    frames = {}
+    for f in todo:
+        start, end = shot_range(scene, f)
+        frames[f.name] = (start, end)
+    lo = min(a for a, _ in frames.values())
+    hi = max(b for _, b in frames.values())
+    current = scene.frame_current, scene.frame_subframe
+    needs = {f.name: [] for f in todo}
+    mods = [f.modifiers["Pelt"] for f in todo]
+    for f, mod in zip(todo, mods):
+        G.set_input(mod, "Measure", True)
+        f.update_tag()   # an ID-property write does not tag the object by itself
+    try:
+        for frame in range(lo, hi + 1):
+            scene.frame_set(frame)
+            dg = bpy.context.evaluated_depsgraph_get()
+            for f in todo:
+                a, b = frames[f.name]
+                if a <= frame <= b:
+                    me = f.evaluated_get(dg).data
+                    attr = me.attributes.get(A.NEED)
+                    if attr is not None and len(attr.data):
+                        needs[f.name].append(attr.data[0].value)
+    finally:
+        for f, mod in zip(todo, mods):
+            G.set_input(mod, "Measure", False)
+            f.update_tag()
+        scene.frame_set(current[0], subframe=current[1])
+    out = {}
+    for f in todo:
+        count = furgen.stable_count(needs[f.name], _baked_slices(f)) if needs[f.name] else 0
+        _set_stable(f, count, shot_signature(scene, f))
+        out[f.name] = count
+    return out
+
+
+def _set_stable(fur, count, signature):
+    s = fur.pelt
+    fur["pelt_quiet"] = True
+    try:
+        s.stable_shells = count
+        s.scanned_shot = signature
+    finally:
+        del fur["pelt_quiet"]
+    sync_geometry(fur)
+
+
+def shot_is_stale(scene, fur) -> bool:
+    s = fur.pelt
+    return s.auto_shells and s.stable_mode != "OFF" and s.scanned_shot != shot_signature(scene, fur)
+
+
+# --- create, remove, bake ---------------------------------------------------------------------------
+
 def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFAULT_VERTEX_LIMIT, progress=None):
     """Give ``surface`` a coat (or update the one it has). Raises PeltError before changing anything."""
     from .. import furgen
 
     check_surface(surface)
     overrides = dict(overrides or {})
-    fur = bpy.data.objects.get(fur_name(surface))
-    if fur is not None and not fur.pelt.is_fur:
-        raise PeltError(f"an object named '{fur.name}' already exists and is not a Pelt coat")
     if preset not in furgen.PRESETS:
         raise PeltError(f"unknown preset '{preset}'; have {', '.join(sorted(furgen.PRESETS))}")
     base = furgen.PRESETS[preset]
-    shells = overrides.get("shells", base.shells)
-    worst = max(shells, overrides.get("max_shells", 64)) if overrides.get("auto_shells", True) else shells
-    need = estimate(surface, worst, overrides.get("fins", True))
-    if need > vertex_limit:
-        raise PeltError(f"this coat would have about {need:,} vertices ({worst} shells on {len(surface.data.vertices):,} "
-                        f"vertices plus fins), over the limit of {vertex_limit:,}; use fewer shells or a lighter mesh")
     try:
         params = base.replace(**{k: v for k, v in overrides.items() if k in furgen.SPECS})
     except ValueError as e:
         raise PeltError(str(e)) from None
+    auto = overrides.get("auto_shells", True)
+    worst = min(overrides.get("max_shells", params.shells), params.shells) if auto else params.shells
+    need = estimate(surface, worst, overrides.get("fins", True))
+    if need > vertex_limit:
+        raise PeltError(f"this coat would have about {need:,} vertices ({worst} shells on {len(surface.data.vertices):,} "
+                        f"vertices plus fins), over the limit of {vertex_limit:,}; use fewer shells or a lighter mesh")
     if furgen.estimate_bytes(params) > params.memory_limit:
         raise PeltError(f"these textures need about {furgen.estimate_bytes(params) / 2**20:.0f} MiB, over the "
                         f"{params.memory_limit / 2**20:.0f} MiB limit; lower the resolution, slices or density")
 
+    fur = coat_of(surface)
     made = fur is None
     if made:
         me = bpy.data.meshes.new(fur_name(surface))
@@ -299,7 +551,9 @@ def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFA
         s.preset = preset
         s.params_json = json.dumps(base.to_json())
         s.slices = params.shells
-        s.shells = overrides.get("shells", params.shells)
+        s.render_shells = min(overrides.get("shells", params.shells), params.shells)
+        s.viewport_shells = min(overrides.get("viewport_shells", s.render_shells), params.shells)
+        s.max_shells = min(overrides.get("max_shells", params.shells), params.shells)
         s.resolution = str(params.resolution)
         s.height = params.max_height
         s.density = params.density
@@ -307,9 +561,9 @@ def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFA
         s.shininess = params.shininess
         s.root_color = params.root_color
         s.tip_color = params.tip_color
-        s.tilt = math.radians(params.tilt.mean_hint(furgen.SPECS["tilt"]))
-        for key in ("auto_shells", "min_shells", "max_shells", "pixels_per_shell", "fins", "silhouette_fins",
-                    "fin_margin", "density_mask", "length_map", "seed", "texture_lod"):
+        s.comb_angle = math.radians(params.azimuth.mean_hint(furgen.SPECS["azimuth"]))
+        for key in ("auto_shells", "min_shells", "pixels_per_shell", "fins", "silhouette_fins", "stable_mode",
+                    "density_mask", "length_map", "seed", "texture_lod"):
             if key in overrides:
                 setattr(s, key, overrides[key])
         s.uv_map = overrides.get("uv_map") or (surface.data.uv_layers.active.name if surface.data.uv_layers.active else "")
@@ -330,57 +584,73 @@ def listening(fur) -> bool:
     return fur.pelt.is_fur and "pelt_quiet" not in fur
 
 
+def _rename_for(heir, items):
+    """Shared datablocks take the name of the coat that now holds them (names are for people only)."""
+    for item in items:
+        role = item.get(B.ROLE)
+        if role:
+            item.name = datablock_name(heir.name, role)
+
+
 def remove(fur):
-    """Delete a coat and everything it made that no other coat shares; shared groups go with the last coat."""
-    _hand_over(fur)
-    owner = owner_of(fur)
+    """Delete a coat and every datablock it points to that no other holder points to."""
+    items = owned(fur)
+    others = sharers(fur)
+    name = fur.name
     mesh = fur.data
     bpy.data.objects.remove(fur)
     if mesh is not None and mesh.users == 0:
         bpy.data.meshes.remove(mesh)
-    _drop_unused(owner)
-    for name in (G.CORE_NAME, M.SHADING_NAME):
-        group = bpy.data.node_groups.get(name)
-        if group is not None and group.users == 0:
-            bpy.data.node_groups.remove(group)
+    _drop_orphans(items)
+    for heir in others:   # what passed on takes the name of a coat that holds it
+        _rename_for(heir, [x for x in owned(heir) if x in items and x.name.startswith(f"Pelt {name} ")
+                           or x in items and x.name in (f"Pelt {name}", f"Pelt Lights {name}")])
+    if not all_coats():
+        for group in (G.find_core(), M.find_shading()):
+            if group is not None and group.users == 0:
+                bpy.data.node_groups.remove(group)
 
 
-def coats(scene):
-    return [o for o in scene.objects if _is_coat(o)]
-
-
-def refresh_lights(scene) -> int:
-    """Rebuild the lights group of every coat whose scene lights changed. Returns how many changed."""
-    key = M.lights_key(scene)
+def refresh_lights(scene):
+    """Bring every coat's lights group in line with the scene's lights (rebuilding a missing lookup
+    texture or group). Returns (coats updated, coats in the scene)."""
     changed = 0
-    for fur in coats(scene):
-        group = bpy.data.node_groups.get(f"Pelt Lights {owner_of(fur)}")
-        lut = bpy.data.images.get(B.image_names(owner_of(fur), 0)["lut"])
-        if group is not None and lut is not None and group.get("pelt_lights_key") != key:
-            M.lights_group(group.name, lut, scene)
+    furs = coats(scene)
+    for fur in furs:
+        s = fur.pelt
+        if s.lut is None or s.lights is None:
+            s.lut_key = ""
+            before = owned(fur)
+            _build_lut(fur, scene)
+            _build_materials(fur)
+            _drop_orphans(before)
             changed += 1
-    return changed
+        elif s.lights.get(M.LIGHTS_TAG) != M.lights_key(scene, s.lut):
+            M.lights_group(s.lights.name, s.lut, scene, existing=s.lights)
+            changed += 1
+    return changed, len(furs)
 
 
 def bake_to_mesh(context, fur):
-    """Replace the live coat by a plain mesh of its evaluated geometry (UVs, attributes, materials kept)."""
+    """Replace the live coat by a plain mesh of its evaluated geometry (UVs, attributes, materials kept).
+    The baked object keeps pointing to its datablocks, so live coats never rewrite them in place."""
     dg = context.evaluated_depsgraph_get()
     evaluated = fur.evaluated_get(dg)
     mesh = bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=True, depsgraph=dg)
     old = fur.data
     modifier = fur.modifiers["Pelt"]
     fur.driver_remove(G.input_path(modifier, "Focal Pixels"))
-    group = modifier.node_group
+    wrapper = fur.pelt.wrapper
     fur.modifiers.remove(modifier)
     fur.data = mesh
     mesh.name = f"{fur.name} Baked"
     if old.users == 0:
         bpy.data.meshes.remove(old)
-    if group is not None and group.users == 0:
-        bpy.data.node_groups.remove(group)
     if A.UV in mesh.uv_layers:   # the UV map exporters (glTF) take
         mesh.uv_layers.active = mesh.uv_layers[A.UV]
+    fur.pelt.wrapper = None
     fur.pelt.is_fur = False
-    fur["pelt_baked"] = True
+    fur[BAKED] = True
+    if wrapper is not None:
+        _drop_orphans([wrapper])
     return mesh
-

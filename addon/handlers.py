@@ -1,23 +1,58 @@
-"""The one handler: follow lights being added or removed. Rendering never depends on it."""
+"""Handlers: follow lights being added or removed, and keep each shot's stable shell count measured.
+Rendering never depends on them: a saved file renders the same where Pelt is not installed."""
 
 import bpy
 from bpy.app.handlers import persistent
 
 
 @persistent
-def pelt_lights_changed(scene, depsgraph):
-    if not depsgraph.id_type_updated("OBJECT"):
-        return
+def pelt_depsgraph_changed(scene, depsgraph):
+    """Lights added or removed: refresh the sheen. The camera or a surface edited: the shots' stable
+    counts are stale (re-measured before the next render or save, not now: frame changes do not come
+    here, only edits do). A changed frame range or scene camera shows in the shot's signature."""
     from . import fur
-    fur.refresh_lights(scene)
+    furs = fur.coats(scene)
+    if not furs:
+        return
+    if depsgraph.id_type_updated("OBJECT"):
+        fur.refresh_lights(scene)
+    watched = set()
+    if scene.camera is not None:
+        watched |= {scene.camera.as_pointer(), scene.camera.data.as_pointer()}
+    for f in furs:
+        if f.pelt.surface is not None:
+            watched.add(f.pelt.surface.as_pointer())
+    if any(u.id.original.as_pointer() in watched for u in depsgraph.updates):
+        for f in furs:
+            if f.pelt.scanned_shot:
+                f.pelt.scanned_shot = ""
+
+
+@persistent
+def pelt_scan_stale_shots(*_args):
+    """Before a render or a save: re-measure the shots that changed since their scan."""
+    from . import fur
+    scene = next((a for a in _args if isinstance(a, bpy.types.Scene)), None) or bpy.context.scene
+    stale = [f for f in fur.coats(scene) if fur.shot_is_stale(scene, f)]
+    if stale:
+        fur.scan_shot(scene, stale)
+
+
+_HANDLERS = (("depsgraph_update_post", pelt_depsgraph_changed), ("render_init", pelt_scan_stale_shots),
+             ("save_pre", pelt_scan_stale_shots))
 
 
 def register_handlers():
-    if pelt_lights_changed not in bpy.app.handlers.depsgraph_update_post:
-        bpy.app.handlers.depsgraph_update_post.append(pelt_lights_changed)
+    for kind, fn in _HANDLERS:
+        lst = getattr(bpy.app.handlers, kind)
+        if fn not in lst:
+            lst.append(fn)
 
 
 def unregister_handlers():
-    for h in list(bpy.app.handlers.depsgraph_update_post):
-        if getattr(h, "__name__", "") == "pelt_lights_changed":
-            bpy.app.handlers.depsgraph_update_post.remove(h)
+    names = {fn.__name__ for _, fn in _HANDLERS}
+    for kind, _fn in _HANDLERS:
+        lst = getattr(bpy.app.handlers, kind)
+        for h in list(lst):
+            if getattr(h, "__name__", "") in names:
+                lst.remove(h)

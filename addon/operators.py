@@ -13,12 +13,13 @@ def _prefs(context):
 
 
 def _coat(context):
+    """The active coat: the active object if it is one, else the coat growing on it."""
     obj = context.active_object
     if obj is None:
         return None
-    if obj.type == "MESH" and obj.pelt.is_fur:
+    if F.is_coat(obj):
         return obj
-    return bpy.data.objects.get(F.fur_name(obj))
+    return F.coat_of(obj)
 
 
 class _Progress:
@@ -44,12 +45,12 @@ class PELT_OT_add_fur(bpy.types.Operator):
     preset: EnumProperty(name="Preset", items=_presets)
     shells: IntProperty(name="Shells", default=0, min=0, max=256, description="Texture slices and manual shell count (0 = preset's)")
     auto_shells: BoolProperty(name="Auto Shells", default=True)
-    max_shells: IntProperty(name="Max Shells", default=64, min=1, max=256)
+    max_shells: IntProperty(name="Max Shells", default=0, min=0, max=256, description="Most shells Auto draws (0 = every slice)")
     height: FloatProperty(name="Height", default=0.0, min=0.0, subtype="DISTANCE", description="Fur height (0 = preset's)")
     resolution: IntProperty(name="Resolution", default=0, min=0, max=4096, description="Texels a tile (0 = preset's)")
     density: FloatProperty(name="Density", default=0.0, min=0.0, description="Hairs per unit area (0 = preset's)")
     fins: BoolProperty(name="Fins", default=True)
-    silhouette_fins: BoolProperty(name="Silhouette Fins Only", default=True)
+    silhouette_fins: BoolProperty(name="Silhouette Fins Only", default=False)
     seed: IntProperty(name="Seed", default=0, min=0)
 
     @classmethod
@@ -57,16 +58,16 @@ class PELT_OT_add_fur(bpy.types.Operator):
         return context.mode == "OBJECT"
 
     def execute(self, context):
-        overrides = {"auto_shells": self.auto_shells, "max_shells": self.max_shells, "fins": self.fins,
+        overrides = {"auto_shells": self.auto_shells, "fins": self.fins,
                      "silhouette_fins": self.silhouette_fins, "seed": self.seed}
-        for key in ("shells", "height", "resolution", "density"):
+        for key in ("shells", "max_shells", "height", "resolution", "density"):
             value = getattr(self, key)
             if value:
                 overrides["max_height" if key == "height" else key] = value
         prefs = _prefs(context)
         limit = prefs.vertex_limit if prefs else F.DEFAULT_VERTEX_LIMIT
         surface = context.active_object
-        if surface is not None and surface.type == "MESH" and surface.pelt.is_fur:
+        if F.is_coat(surface):
             surface = surface.pelt.surface
         try:
             with _Progress(context) as step:
@@ -136,8 +137,33 @@ class PELT_OT_refresh_lights(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        F.refresh_lights(context.scene)
+        changed, total = F.refresh_lights(context.scene)
+        if total == 0:
+            self.report({"ERROR"}, "Pelt: no coat in this scene to refresh")
+            return {"CANCELLED"}
+        lights = len(F.M.scene_lights(context.scene))
+        if lights == 0:
+            self.report({"WARNING"}, f"Pelt: the scene has no lights, so {total} coat(s) show no sheen (the sheen needs a lamp)")
+        else:
+            self.report({"INFO"}, f"Pelt: {changed} of {total} coat(s) updated for {lights} light(s)")
         return {"FINISHED"}
 
 
-CLASSES = (PELT_OT_add_fur, PELT_OT_rebuild, PELT_OT_remove_fur, PELT_OT_bake_to_mesh, PELT_OT_refresh_lights)
+class PELT_OT_update_shot(bpy.types.Operator):
+    """Measure the shell count every frame of the shot needs, for a stable topology in renders"""
+
+    bl_idname = "pelt.update_shot"
+    bl_label = "Update Shot"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        counts = F.scan_shot(context.scene)
+        if not counts:
+            self.report({"WARNING"}, "Pelt: no coat here uses Auto shells with stable topology (or the scene has no camera)")
+            return {"CANCELLED"}
+        self.report({"INFO"}, "Pelt: stable shells " + ", ".join(f"{k}: {v}" for k, v in counts.items()))
+        return {"FINISHED"}
+
+
+CLASSES = (PELT_OT_add_fur, PELT_OT_rebuild, PELT_OT_remove_fur, PELT_OT_bake_to_mesh, PELT_OT_refresh_lights,
+           PELT_OT_update_shot)

@@ -18,27 +18,31 @@ class PELT_PT_fur(bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         obj = context.active_object
-        coat = obj if obj.pelt.is_fur else bpy.data.objects.get(F.fur_name(obj))
-        if coat is None or not coat.pelt.is_fur:
+        coat = obj if F.is_coat(obj) else F.coat_of(obj)
+        if coat is None:
             layout.operator("pelt.add_fur", icon="OUTLINER_OB_CURVES")
             return
         s = coat.pelt
         col = layout.column()
         col.prop(s, "preset")
         col.prop(s, "height")
-        row = col.row(align=True)
-        row.prop(s, "auto_shells")
-        row.prop(s, "shells")
+        col.prop(s, "auto_shells")
         if s.auto_shells:
             row = col.row(align=True)
             row.prop(s, "min_shells")
             row.prop(s, "max_shells")
             col.prop(s, "pixels_per_shell")
+            col.prop(s, "stable_mode")
+        else:
+            row = col.row(align=True)
+            row.prop(s, "viewport_shells")
+            row.prop(s, "render_shells")
         col.prop(s, "fins")
         col.prop(s, "silhouette_fins")
         if s.surface is not None:   # masks name the surface's vertex groups (or any attribute)
             col.prop_search(s, "density_mask", s.surface, "vertex_groups")
             col.prop_search(s, "length_map", s.surface, "vertex_groups")
+        col.prop(s, "comb_angle")
         box = layout.box()
         for key in ("root_color", "tip_color", "self_shadow", "sheen_strength", "shininess", "shell_fade_angle", "fin_fade_angle"):
             box.prop(s, key)

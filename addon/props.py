@@ -1,9 +1,15 @@
-"""Settings of a coat, stored on its fur object (``object.pelt``) and the add-on preferences."""
+"""Settings of a coat, stored on its fur object (``object.pelt``), and the add-on preferences.
+
+A coat holds its datablocks through ID pointers (``PELT_PG_fur`` ``*_image``, ``shell_materials``, …):
+that is what keeps them alive (a pointer is a user, saved with the file, also where Pelt is not
+installed) and how Pelt finds them. Their names are for people only.
+"""
 
 import math
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, PointerProperty, StringProperty
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
+                       IntProperty, PointerProperty, StringProperty)
 
 ROOT_PACKAGE = __package__.rpartition(".")[0]
 
@@ -24,22 +30,39 @@ def _geometry(self, _context):
         fur.sync_geometry(self.id_data)
 
 
+def _shot(self, context):
+    from . import fur
+    if fur.listening(self.id_data):
+        fur.sync_geometry(self.id_data)
+        fur.scan_shot(context.scene, [self.id_data])
+
+
 def _materials(self, context):
     from . import fur
     if fur.listening(self.id_data):
-        fur.sync_materials(self.id_data, context)
+        fur.sync_materials(self.id_data)
 
 
 def _shininess(self, context):
-    from . import bake, fur
+    from . import fur
     if fur.listening(self.id_data):
-        if fur.sharers(self.id_data):
-            fur.build(context, self.id_data)   # the lookup texture is shared: get one of its own
-        else:
-            bake.rebake_lut(fur.owner_of(self.id_data), self.shininess)
+        fur.rebake_lut(self.id_data, context.scene)
 
 
 _RES = [(str(2 ** k), f"{2 ** k}", f"{2 ** k} x {2 ** k} texels a tile") for k in range(4, 13)]
+STABLE_MODES = [
+    ("OFF", "Off", "Every frame builds the shells and fins its camera needs (the topology may change)", 0),
+    ("RENDERS", "Renders", "Renders build the shot's largest shell count and every fin on every frame; the viewport adapts", 1),
+    ("ALWAYS", "Always", "Viewport and renders keep the shot's fixed shell count and fin set", 2),
+]
+
+
+class PELT_PG_image_ref(bpy.types.PropertyGroup):
+    image: PointerProperty(type=bpy.types.Image)
+
+
+class PELT_PG_material_ref(bpy.types.PropertyGroup):
+    material: PointerProperty(type=bpy.types.Material)
 
 
 class PELT_PG_fur(bpy.types.PropertyGroup):
@@ -49,47 +72,85 @@ class PELT_PG_fur(bpy.types.PropertyGroup):
     params_json: StringProperty(name="FurGen Parameters", options={"HIDDEN"})
     seed: IntProperty(name="Seed", default=0, min=0, description="Random seed of the strands")
     # texture (rebake) settings
-    slices: IntProperty(name="Texture Slices", default=32, min=1, max=256, description="Slices baked into the shell textures")
+    slices: IntProperty(name="Texture Slices", default=32, min=1, max=256,
+                        description="Slices baked into the shell textures: the most shells the coat can draw (count)")
     resolution: EnumProperty(name="Resolution", items=_RES, default="512", description="Texels a tile")
-    density: FloatProperty(name="Density", default=96000.0, min=0.0, description="Hairs per unit area")
+    density: FloatProperty(name="Density", default=96000.0, min=0.0, soft_max=1e6, description="Hairs per unit area (per square surface unit)")
     tile_size: FloatProperty(name="Tile Size", default=0.25, min=1e-6, subtype="DISTANCE", update=_geometry,
-                             description="Side of one texture tile on the surface")
+                             description="Side of one texture tile on the surface (surface units)")
     texture_lod: IntProperty(name="Texture Level of Detail", default=0, min=0, max=8,
-                             description="Bake this mip level instead of full resolution (0 = full)")
+                             description="Bake this mip level instead of full resolution (0 = full; each level halves the side)")
     texture_bytes: IntProperty(name="Texture Bytes", default=0, options={"HIDDEN"})
     # live geometry
-    height: FloatProperty(name="Height", default=0.08, min=0.0, soft_max=1.0, subtype="DISTANCE", update=_geometry,
-                          description="Fur height above the skin")
-    shells: IntProperty(name="Shells", default=32, min=1, max=256, update=_geometry, description="Shell count when Auto is off")
-    auto_shells: BoolProperty(name="Auto Shells", default=True, update=_geometry,
+    height: FloatProperty(name="Height", default=0.08, min=0.0, soft_max=1.0, subtype="DISTANCE", update=_shot,
+                          description="Fur height above the skin (surface units)")
+    render_shells: IntProperty(name="Render Shells", default=32, min=1, max=256, update=_geometry,
+                               description="Shells drawn in renders when Auto is off (at most the texture slices)")
+    viewport_shells: IntProperty(name="Viewport Shells", default=16, min=1, max=256, update=_geometry,
+                                 description="Shells drawn in the viewport when Auto is off (at most the texture slices)")
+    auto_shells: BoolProperty(name="Auto Shells", default=True, update=_shot,
                               description="Shell count from the fur's projected height for the scene camera")
-    min_shells: IntProperty(name="Min Shells", default=4, min=1, max=256, update=_geometry)
-    max_shells: IntProperty(name="Max Shells", default=64, min=1, max=256, update=_geometry)
-    pixels_per_shell: FloatProperty(name="Pixels per Shell", default=1.0, min=0.05, max=64.0, update=_geometry,
-                                    description="On-screen spacing of neighbouring shells in Auto mode")
-    fins: BoolProperty(name="Fins", default=True, update=_geometry, description="Strand cards on edges for the silhouette")
-    silhouette_fins: BoolProperty(name="Silhouette Fins Only", default=True, update=_geometry,
-                                  description="Make fins only near the silhouette seen from the scene camera")
-    fin_margin: FloatProperty(name="Fin Margin", default=0.25, min=0.0, max=1.0, update=_geometry)
+    min_shells: IntProperty(name="Min Shells", default=4, min=1, max=256, update=_shot, description="Fewest shells Auto draws (count)")
+    max_shells: IntProperty(name="Max Shells", default=32, min=1, max=256, update=_shot,
+                            description="Most shells Auto draws (count; at most the texture slices)")
+    pixels_per_shell: FloatProperty(name="Pixels per Shell", default=1.0, min=0.05, max=64.0, update=_shot,
+                                    description="On-screen spacing of neighbouring shells in Auto mode (pixels): higher is faster and coarser")
+    stable_mode: EnumProperty(name="Stable Topology", items=STABLE_MODES, default="RENDERS", update=_shot,
+                              description="Keep the coat's vertex count fixed across the shot (needed for motion blur)")
+    stable_shells: IntProperty(name="Stable Shells", default=0, min=0, max=256, options={"HIDDEN"},
+                               description="Shells built in stable mode: the shot's largest Auto count (set by Pelt)")
+    shot_start: IntProperty(name="Shot Start", default=0, update=_shot,
+                            description="First frame of the shot the stable count covers (Start = End = 0: the scene's range)")
+    shot_end: IntProperty(name="Shot End", default=0, update=_shot, description="Last frame of the shot the stable count covers")
+    scanned_shot: StringProperty(name="Scanned Shot", default="", options={"HIDDEN"},
+                                 description="What the stable count was measured for (frames, camera): a change asks for a new scan")
+    fins: BoolProperty(name="Fins", default=True, update=_geometry, description="Strand cards on the edges, for the silhouette")
+    silhouette_fins: BoolProperty(name="Silhouette Fins Only", default=False, update=_geometry,
+                                  description="Viewport speed-up: fins only where the fin material shows them for the scene camera "
+                                              "(switches fins per frame, so stable renders keep every edge)")
     density_mask: StringProperty(name="Density Mask", default="", update=_geometry,
                                  description="Vertex group or attribute: no fur where it is zero")
-    length_map: StringProperty(name="Length Map", default="", update=_geometry,
+    length_map: StringProperty(name="Length Map", default="", update=_shot,
                                description="Vertex group or attribute scaling the height: no fur where it is zero")
     uv_map: StringProperty(name="UV Map", default="UVMap", update=_geometry)
     uv_scale: FloatProperty(name="UV Scale", default=4.0, min=0.0, update=_geometry, description="Tiles per UV unit")
-    tilt: FloatProperty(name="Comb Tilt", default=0.35, min=0.0, max=math.pi / 2, subtype="ANGLE", update=_geometry)
+    comb_angle: FloatProperty(name="Comb Angle", default=0.0, subtype="ANGLE", update=_geometry,
+                              description="Hair direction in UV space where no comb map is painted (0 = towards +U)")
+    comb_map: StringProperty(name="Comb Map", default="pelt_comb", update=_geometry,
+                             description="Colour attribute on the surface's face corners painting the hair direction in UV space")
+    lean: FloatProperty(name="Lean", default=0.0, min=0.0, options={"HIDDEN"},
+                        description="The strands' mean sideways reach per unit of height (from the bake)")
     # live material
-    root_color: FloatVectorProperty(name="Root Color", subtype="COLOR", size=3, min=0, max=1, default=(0.06, 0.035, 0.02), update=_materials)
-    tip_color: FloatVectorProperty(name="Tip Color", subtype="COLOR", size=3, min=0, max=1, default=(0.42, 0.27, 0.14), update=_materials)
+    root_color: FloatVectorProperty(name="Root Color", subtype="COLOR", size=3, min=0, max=1, default=(0.06, 0.035, 0.02), update=_materials,
+                                    description="Hair colour at the root (linear RGB)")
+    tip_color: FloatVectorProperty(name="Tip Color", subtype="COLOR", size=3, min=0, max=1, default=(0.42, 0.27, 0.14), update=_materials,
+                                   description="Hair colour at the tip (linear RGB)")
     self_shadow: FloatProperty(name="Self Shadow", default=0.35, min=0.0, max=1.0, update=_materials,
-                               description="Brightness at the roots, standing in for hair shadowing hair")
-    sheen_strength: FloatProperty(name="Sheen", default=0.6, min=0.0, soft_max=4.0, update=_materials)
-    shininess: FloatProperty(name="Shininess", default=60.0, min=1.0, max=10000.0, update=_shininess,
-                             description="Narrowness of the anisotropic highlight (rebakes the small lookup texture)")
+                               description="Brightness at the roots (fraction), standing in for hair shadowing hair")
+    sheen_strength: FloatProperty(name="Sheen", default=0.6, min=0.0, soft_max=4.0, update=_materials,
+                                  description="Strength of the anisotropic highlight (multiplier)")
+    sheen_shadowing: FloatProperty(name="Sheen in Shadow", default=1.0, min=0.0, max=1.0, update=_materials,
+                                   description="How much shadows dim the sheen (1 = fully, 0 = the sheen ignores shadows)")
+    shininess: FloatProperty(name="Shininess", default=60.0, min=1.0, max=10000.0, soft_max=1000.0, update=_shininess,
+                             description="Narrowness of the anisotropic highlight (Kajiya-Kay exponent; rebakes only the small lookup texture)")
     shell_fade_angle: FloatProperty(name="Shell Fade Angle", default=math.radians(12), min=0.0, max=math.pi / 2,
-                                    subtype="ANGLE", update=_materials)
+                                    subtype="ANGLE", update=_materials, description="Shells fade out within this angle of edge-on")
     fin_fade_angle: FloatProperty(name="Fin Fade Angle", default=math.radians(25), min=0.0, max=math.pi / 2,
-                                  subtype="ANGLE", update=_materials)
+                                  subtype="ANGLE", update=_materials, description="Fins fade in within this angle of edge-on")
+    # what the coat owns (ID pointers: users, saved, found without names)
+    shell_images: CollectionProperty(type=PELT_PG_image_ref, options={"HIDDEN"})
+    fin_image: PointerProperty(type=bpy.types.Image, options={"HIDDEN"})
+    color_image: PointerProperty(type=bpy.types.Image, options={"HIDDEN"})
+    lut: PointerProperty(type=bpy.types.Image, options={"HIDDEN"})
+    lights: PointerProperty(type=bpy.types.NodeTree, options={"HIDDEN"})
+    shell_materials: CollectionProperty(type=PELT_PG_material_ref, options={"HIDDEN"})
+    fin_material: PointerProperty(type=bpy.types.Material, options={"HIDDEN"})
+    wrapper: PointerProperty(type=bpy.types.NodeTree, options={"HIDDEN"})
+    fin_brightness: FloatProperty(default=0.8, options={"HIDDEN"})
+    baked_slices: IntProperty(default=0, options={"HIDDEN"}, description="Slices the shell images hold")
+    slice_depths: StringProperty(options={"HIDDEN"}, description="Mean optical depth of each baked slice (JSON)")
+    texture_key: StringProperty(options={"HIDDEN"})
+    lut_key: StringProperty(options={"HIDDEN"})
 
 
 class PELT_AP_preferences(bpy.types.AddonPreferences):
@@ -101,7 +162,7 @@ class PELT_AP_preferences(bpy.types.AddonPreferences):
         self.layout.prop(self, "vertex_limit")
 
 
-CLASSES = (PELT_PG_fur, PELT_AP_preferences)
+CLASSES = (PELT_PG_image_ref, PELT_PG_material_ref, PELT_PG_fur, PELT_AP_preferences)
 
 
 def register_properties():

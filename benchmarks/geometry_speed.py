@@ -110,14 +110,14 @@ def main(argv=None):
 
     # 2. live tweaks
     dg = bpy.context.evaluated_depsgraph_get()
-    for label, change in (("shell count 32 -> 24", lambda: setattr(fur.pelt, "shells", 24)),
+    for label, change in (("shell count 32 -> 24", lambda: setattr(fur.pelt, "viewport_shells", 24)),
                           ("height 0.08 -> 0.12", lambda: setattr(fur.pelt, "height", 0.12))):
         t = time.perf_counter()
         change()
         dg.update()
         len(fur.evaluated_get(dg).data.vertices)
         print(f"2. {label}: re-evaluated in {time.perf_counter() - t:.3f} s   (target: well under 1 s)")
-    fur.pelt.shells, fur.pelt.height = 32, 0.08
+    fur.pelt.viewport_shells, fur.pelt.height = 32, 0.08
 
     # 4. texture memory of the bear preset as baked
     bpy.ops.wm.read_homefile(use_empty=True)
@@ -136,7 +136,8 @@ def main(argv=None):
     sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
     scene.collection.objects.link(sun)
     sun.rotation_euler = (0.8, 0.2, 0.4)
-    fur = add_fur(s, resolution=256, max_shells=64)
+    fur = add_fur(s, resolution=256, shells=64)
+    fur.pelt.stable_mode = "OFF"
     fur.visible_shadow = False
     size = 96
     scene.render.resolution_x = scene.render.resolution_y = size
@@ -151,7 +152,7 @@ def main(argv=None):
         for mode in ("full", "auto shells", "silhouette fins", "both"):
             fur.pelt.auto_shells = mode in ("auto shells", "both")
             fur.pelt.silhouette_fins = mode in ("silhouette fins", "both")
-            fur.pelt.shells = 64
+            fur.pelt.viewport_shells = fur.pelt.render_shells = 64
             t, n = evaluate(fur)
             img = None if args.no_render else render(scene, size)
             rows[mode] = (t, n, img)

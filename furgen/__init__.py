@@ -11,12 +11,14 @@ from .mip import downsample, mip_chain
 from .params import GIB, SPECS, FurParams, Param, ParamSpec
 from .presets import PRESET_DESCRIPTIONS, PRESETS, PRESETS_FILE, preset
 from .raster import FurTextures, estimate_bytes, fin_height_texels, generate, shell_heights
-from .strands import Strands, blue_noise, place_strands
+from .shells import draw_order, needed_shells, shell_fills, shell_weights, slice_depths, slice_of_height, stable_count
+from .strands import Strands, blue_noise, mean_lean, place_strands
 from .surface import coat_vertex_count, uv_density
 
 __all__ = [
     "FurParams", "Param", "ParamSpec", "SPECS", "GIB",
-    "Strands", "place_strands", "blue_noise",
+    "Strands", "place_strands", "blue_noise", "mean_lean",
+    "draw_order", "shell_weights", "shell_fills", "slice_depths", "needed_shells", "slice_of_height", "stable_count",
     "FurTextures", "generate", "estimate_bytes", "shell_heights", "fin_height_texels",
     "mip_chain", "downsample", "anisotropic_lut", "kajiya_kay",
     "PRESETS", "PRESET_DESCRIPTIONS", "PRESETS_FILE", "preset",

@@ -108,7 +108,9 @@ def main(argv=None) -> int:
                 _png(out / f"shell_{j:03d}_mip{k}.png", level)
         for k, level in enumerate(mip_chain(tex.fin)[1:], start=1):
             _png(out / f"fin_mip{k}.png", level)
-    (out / "params.json").write_text(json.dumps({"seed": seed, "params": params.to_json()}, indent=1), encoding="utf-8")
+    # "lean": the mean lean the textures leave out, for the renderer's shell shear (not read back)
+    (out / "params.json").write_text(json.dumps({"seed": seed, "params": params.to_json(), "lean": tex.lean.tolist()},
+                                                indent=1), encoding="utf-8")
     print(f"furgen: {params.shells} slices of {params.resolution}^2, {len(tex.strands)} hairs -> {out}")
     return 0
 

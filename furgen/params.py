@@ -38,7 +38,7 @@ SPECS: dict[str, ParamSpec] = {s.name: s for s in (
     ParamSpec("thickness_tip", "surface units", 0.0, 1e6, 0.0003, "Hair diameter at the tip", per_strand=True),
     ParamSpec("length", "fraction of max_height", 0.0, 1.0, 1.0, "Hair length", per_strand=True),
     ParamSpec("tilt", "degrees", 0.0, 90.0, 0.0, "Angle of growth from the surface normal", per_strand=True),
-    ParamSpec("azimuth", "degrees", -360.0, 360.0, 0.0, "Direction of the tilt in the tangent plane", per_strand=True),
+    ParamSpec("azimuth", "degrees", -360.0, 360.0, 0.0, "Direction of the tilt in UV space (0 = +U, 90 = +V): the mean combs the coat, the rest spreads each hair", per_strand=True),
     ParamSpec("curl_radius", "surface units", 0.0, 1e6, 0.0, "Radius of the helix a curly hair winds around", per_strand=True),
     ParamSpec("curl_turns", "turns", 0.0, 1000.0, 0.0, "Helix turns from root to tip", per_strand=True),
     ParamSpec("shade", "fraction", 0.0, 1.0, 0.5, "Per-hair colour variation value", per_strand=True),

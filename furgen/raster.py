@@ -26,6 +26,9 @@ class FurTextures:
     color  : (res, res, 4)          RGB = per-hair brightness (1 - color_variation * shade), A = union of all slices
     lut    : (lut_size, lut_size, 4) anisotropic lighting lookup (see :func:`furgen.anisotropic_lut`)
     strands: the :class:`Strands` they were drawn from
+
+    The hairs are drawn without their mean lean (``lean``, tile units sideways per unit of height): a
+    renderer puts it back by shearing shell k sideways by ``lean * height_k`` along its hair direction.
     """
 
     shells: np.ndarray
@@ -34,6 +37,11 @@ class FurTextures:
     lut: np.ndarray
     strands: Strands
     params: FurParams
+
+    @property
+    def lean(self) -> np.ndarray:
+        """(2,) mean lean taken out of the textures: its length is tan(mean tilt), its angle the mean azimuth."""
+        return self.strands.shear
 
 
 def shell_heights(params: FurParams) -> np.ndarray:
@@ -82,8 +90,8 @@ def _ramp(r: np.ndarray):
     """Per-strand ramp radius a and footprint half-size K for discs of radius r (texels).
 
     Weights clamp(a - d, 0, 1) integrate to pi r^2 over the plane when a = sqrt(r^2 - 1/12) + 1/2
-    (r^2 >= 1/3); smaller discs use a one-texel cone, renormalised to their area, so they spread over
-    the nearest texels instead of falling between texel centres.
+    (r^2 >= 1/3); smaller discs spread over their four nearest texels with bilinear (tent) weights,
+    renormalised to their area, so their coverage's centroid sits exactly where the hair is.
     """
     r2 = r * r
     a = np.where(r2 >= 1.0 / 3.0, np.sqrt(np.maximum(r2 - 1.0 / 12.0, 0.0)) + 0.5, 1.0)
@@ -117,6 +125,11 @@ def _splat_2d(cx, cy, r, res):
             if whole:
                 d = np.sqrt(dy[:, :, None] ** 2 + dx[:, None, :] ** 2)
                 w = _clip01(np.subtract(ak, d, out=d))
+                if k == 1:   # sub-texel discs: separable tent, exact centroid
+                    small = r[s] * r[s] < 1.0 / 3.0
+                    if small.any():
+                        tent = _clip01(1.0 - np.abs(dy))[:, :, None] * _clip01(1.0 - np.abs(dx))[:, None, :]
+                        w[small] = tent[small]
                 w *= (mass[s] / w.sum(axis=(1, 2)))[:, None, None]
                 idx = iy[:, :, None] * res + ix[:, None, :]
                 yield np.broadcast_to(s[:, None, None], w.shape).ravel(), idx.ravel(), w.ravel()
@@ -275,7 +288,7 @@ def _center_x(s: Strands, who, t):
     """x of the centre line of strand ``who[i]`` at fraction ``t[i]`` (vectorised over pairs)."""
     along = s.length[who] * t
     angle = s.curl_phase[who] + 2 * np.pi * s.curl_turns[who] * t
-    return (s.root[who, 0] + along * np.sin(s.tilt[who]) * np.cos(s.azimuth[who])
+    return (s.root[who, 0] + along * (np.sin(s.tilt[who]) * np.cos(s.azimuth[who]) - np.cos(s.tilt[who]) * s.shear[0])
             + s.curl_radius[who] * (np.cos(angle) - np.cos(s.curl_phase[who])))
 
 

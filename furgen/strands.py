@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .params import SPECS, FurParams
 
-__all__ = ["Strands", "place_strands", "resolve_rng", "blue_noise"]
+__all__ = ["Strands", "place_strands", "resolve_rng", "blue_noise", "mean_lean"]
 
 # Order of the per-strand random streams: fixed, so adding a field never changes the others' draws.
 _STREAMS = ("placement", "thickness_base", "thickness_tip", "length", "tilt", "azimuth",
@@ -29,7 +29,13 @@ def resolve_rng(rng) -> np.random.SeedSequence:
 
 @dataclass(frozen=True)
 class Strands:
-    """Strands of one tile; lengths in surface units, angles in radians, roots in [0, tile_size)."""
+    """Strands of one tile; lengths in surface units, angles in radians, roots in [0, tile_size).
+
+    ``shear`` (2,) is the strands' mean lean, tile-space offset per unit of height, taken out of every
+    centre line: the textures hold hairs with no mean lean (only each hair's spread around it), and the
+    coat puts the lean back as a shear of the shells along its direction field, which a repeating tile
+    cannot carry. ``center`` and everything drawn from it see the sheared-back strands.
+    """
 
     tile_size: float
     root: np.ndarray          # (n, 2)
@@ -42,6 +48,10 @@ class Strands:
     curl_turns: np.ndarray
     curl_phase: np.ndarray
     shade: np.ndarray
+    shear: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+    _PER_STRAND = ("root", "length", "thickness_base", "thickness_tip", "tilt", "azimuth",
+                   "curl_radius", "curl_turns", "curl_phase", "shade")
 
     def __len__(self):
         return len(self.length)
@@ -57,6 +67,7 @@ class Strands:
         x, y are not wrapped into the tile (a strand may cross its edge); z is the height above the skin.
         The helix winds in the tangent plane around an axis tilted by ``tilt`` towards ``azimuth``, so
         the height rises monotonically with t and every horizontal slice meets a strand at most once.
+        The mean lean ``shear`` is taken out: x, y are offset by ``-z * shear``.
         """
         t = np.asarray(t, dtype=np.float64)
         if t.ndim == 1:
@@ -69,7 +80,7 @@ class Strands:
         x = c(self.root[:, 0]) + lean * c(np.cos(self.azimuth)) + radius * (np.cos(angle) - c(np.cos(self.curl_phase)))
         y = c(self.root[:, 1]) + lean * c(np.sin(self.azimuth)) + radius * (np.sin(angle) - c(np.sin(self.curl_phase)))
         z = along * c(np.cos(self.tilt))
-        return np.stack([x, y, z], axis=-1)
+        return np.stack([x - z * self.shear[0], y - z * self.shear[1], z], axis=-1)
 
     def thickness(self, t) -> np.ndarray:
         t = np.asarray(t, dtype=np.float64)
@@ -92,7 +103,25 @@ class Strands:
 
 
 def _take(s: Strands, idx) -> Strands:
-    return Strands(s.tile_size, *(getattr(s, f)[idx] for f in Strands.__dataclass_fields__ if f != "tile_size"))
+    return Strands(s.tile_size, *(getattr(s, f)[idx] for f in Strands._PER_STRAND), shear=s.shear)
+
+
+MAX_LEAN = math.tan(math.radians(80.0))   # the steepest mean lean shells can carry as a shear
+
+
+def mean_lean(length, tilt, azimuth) -> np.ndarray:
+    """Mean lean of strands, (2,): their summed sideways reach over their summed height, so one strand
+    lying flat cannot make it infinite. Zero when the strands do not rise (a mean height under a
+    millionth of their length), and at most MAX_LEAN long (tan 80 degrees): a coat leaning further
+    keeps the rest of its lean in the textures."""
+    total = float(np.sum(length))
+    reach = float(np.sum(length * np.cos(tilt)))
+    if total <= 0 or reach <= 1e-6 * total:
+        return np.zeros(2)
+    side = length * np.sin(tilt)
+    lean = np.array([np.sum(side * np.cos(azimuth)), np.sum(side * np.sin(azimuth))]) / reach
+    size = float(np.hypot(*lean))
+    return lean * (MAX_LEAN / size) if size > MAX_LEAN else lean
 
 
 def blue_noise(count: int, seed: np.random.SeedSequence) -> np.ndarray:
@@ -162,16 +191,20 @@ def place_strands(params: FurParams, rng=None) -> Strands:
     uv = blue_noise(n, seeds["placement"])
     draw = lambda name: getattr(params, name).sample(SPECS[name], uv, np.random.default_rng(seeds[name]))  # noqa: E731
     tile = params.tile_size
+    length = draw("length") * params.max_height
+    tilt = np.radians(draw("tilt"))
+    azimuth = np.radians(draw("azimuth"))
     return Strands(
         tile_size=tile,
         root=uv * tile,
-        length=draw("length") * params.max_height,
+        length=length,
         thickness_base=draw("thickness_base"),
         thickness_tip=draw("thickness_tip"),
-        tilt=np.radians(draw("tilt")),
-        azimuth=np.radians(draw("azimuth")),
+        tilt=tilt,
+        azimuth=azimuth,
         curl_radius=draw("curl_radius"),
         curl_turns=draw("curl_turns"),
         curl_phase=np.random.default_rng(seeds["curl_phase"]).uniform(0, 2 * np.pi, n),
         shade=draw("shade"),
+        shear=mean_lean(length, tilt, azimuth),
     )

@@ -28,6 +28,7 @@ def parse(argv):
     ap.add_argument("--preset", default="bear", help="fur preset (bear, velvet, shaggy, sheep)")
     ap.add_argument("--engine", choices=("eevee", "cycles"), default="eevee")
     ap.add_argument("--frames", type=int, default=0, help="render a head turn of N frames instead of a still")
+    ap.add_argument("--motion-blur", action="store_true", help="motion blur on the head turn (the coat keeps one topology in renders)")
     ap.add_argument("--out", type=Path, default=ROOT / "out", help="output folder (default out/)")
     ap.add_argument("--no-fur", action="store_true", help="render the bare body (for comparisons)")
     ap.add_argument("--transparent", action="store_true", help="no ground, transparent background (for measuring coverage)")
@@ -209,6 +210,7 @@ def stage(args, pelt):
         scene.cycles.samples = args.samples
         scene.cycles.device = "CPU"
     r.image_settings.file_format = "PNG"
+    r.use_motion_blur = args.motion_blur
 
 
 def main(argv=None):

@@ -1,13 +1,16 @@
 """Names of the attributes the geometry writes and the materials read (both sides import this)."""
 
-HEIGHT = "pelt_height"            # point float: 0 at the skin, 1 at the top shell / fin tip
+HEIGHT = "pelt_height"            # point float: 0 at the skin, 1 at the top shell / fin tip; a shell shows slice round(h * slices) - 1
+WEIGHT = "pelt_weight"            # point float: slices a shell stands for (0 = faded out); see furgen.shells
+FILL = "pelt_fill"                # point float: exponent of the coat's transmittance for the other slices it stands for
 KIND = "pelt_kind"                # face int: 1 shell, 2 fin
-TANGENT = "pelt_tangent"          # point vector: hair growth direction (object space)
+TANGENT = "pelt_tangent"          # point vector: mean hair direction (object space)
 BASE_NORMAL = "pelt_base_normal"  # point vector: the surface normal under this point (object space)
 UV = "pelt_uv"                    # corner 2-D vector: texture coordinates in tiles
 DENSITY = "pelt_density"          # point float: density mask value (1 where there is no mask)
-SHELL = "pelt_shell"              # point int: shell index 0 … S-1 (shells only)
-SHELL_COUNT = "pelt_shell_count"  # point float: shells drawn this frame (shells only)
+LIFT = "pelt_lift"                # point vector, inside the node tree only: offset of the top shell
+NEED = "pelt_need"                # point float, measure mode only: the shell count the camera wants
+COMB = "pelt_comb"                # corner colour on the surface: hair direction in UV space, RG = 0.5 + 0.5 * (du, dv)
 
 KIND_SHELL = 1
 KIND_FIN = 2

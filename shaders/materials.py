@@ -1,4 +1,12 @@
-"""EEVEE-first node materials for shells and fins, and the lights group that carries the sheen."""
+"""EEVEE-first node materials for shells and fins, and the lights group that carries the sheen.
+
+The sheen obeys shadows in both engines without a shader of its own: the lights group sums, per
+light, the lookup texture's highlight weighted by that light's unshadowed irradiance, and the same
+irradiance alone. Their ratio is a colour; fed to the fur's one diffuse BSDF (on top of the hair's own
+colour), the renderer's own lighting multiplies it back by each light's irradiance *with* its shadow.
+Where every light is unshadowed that is exactly the sheen; under a shadow it falls with the diffuse
+light. One shadow factor serves all lights together (the irradiance-weighted mean).
+"""
 
 from __future__ import annotations
 
@@ -11,7 +19,9 @@ from . import attributes as A
 from .nodetree import Tree, add_driver, interface
 
 SHADING_NAME = "Pelt Fur Shading"
-SHADING_VERSION = 4
+SHADING_VERSION = 17
+SHADING_TAG = "pelt_shading_version"
+LIGHTS_TAG = "pelt_lights_key"
 
 # Material parameters, described once: (group input, property name, default)
 SETTINGS = [
@@ -21,23 +31,31 @@ SETTINGS = [
     ("Sheen Strength", "sheen_strength", 0.6),
     ("Shell Fade Angle", "shell_fade_angle", math.radians(12.0)),
     ("Fin Fade Angle", "fin_fade_angle", math.radians(25.0)),
+    ("Sheen Shadowing", "sheen_shadowing", 1.0),
 ]
+_EPS = 1e-6
+
+
+def find_shading():
+    return next((g for g in bpy.data.node_groups if g.bl_idname == "ShaderNodeTree" and SHADING_TAG in g), None)
 
 
 def shading_group():
-    """Shared by every fur material: coverage, fades, colour, EEVEE diffuse + sheen, transparency."""
-    tree = bpy.data.node_groups.get(SHADING_NAME)
-    if tree is not None and tree.get("pelt_version") == SHADING_VERSION:
+    """Shared by every fur material: coverage, fades, colour, one diffuse BSDF with the sheen, transparency."""
+    tree = find_shading()
+    if tree is not None and tree[SHADING_TAG] == SHADING_VERSION:
         return tree
     tree = tree or bpy.data.node_groups.new(SHADING_NAME, "ShaderNodeTree")
     interface(tree, [
         ("Shader", "OUTPUT", "NodeSocketShader", {}),
+        ("Cycles Shader", "OUTPUT", "NodeSocketShader", {}),
         ("Coverage", "INPUT", "NodeSocketFloat", {"default_value": 1.0}),
         ("Height", "INPUT", "NodeSocketFloat", {"default_value": 0.0}),
         ("Brightness", "INPUT", "NodeSocketFloat", {"default_value": 1.0}),
         ("Base Normal", "INPUT", "NodeSocketVector", {}),
         ("Density", "INPUT", "NodeSocketFloat", {"default_value": 1.0}),
         ("Sheen", "INPUT", "NodeSocketColor", {"default_value": (0, 0, 0, 1)}),
+        ("Irradiance", "INPUT", "NodeSocketColor", {"default_value": (0, 0, 0, 1)}),
         ("Is Fin", "INPUT", "NodeSocketFloat", {"default_value": 0.0}),
         ("Root Color", "INPUT", "NodeSocketColor", {"default_value": SETTINGS[0][2]}),
         ("Tip Color", "INPUT", "NodeSocketColor", {"default_value": SETTINGS[1][2]}),
@@ -45,6 +63,7 @@ def shading_group():
         ("Sheen Strength", "INPUT", "NodeSocketFloat", {"default_value": 0.6, "min_value": 0.0}),
         ("Shell Fade Angle", "INPUT", "NodeSocketFloat", {"default_value": SETTINGS[4][2], "subtype": "ANGLE"}),
         ("Fin Fade Angle", "INPUT", "NodeSocketFloat", {"default_value": SETTINGS[5][2], "subtype": "ANGLE"}),
+        ("Sheen Shadowing", "INPUT", "NodeSocketFloat", {"default_value": 1.0, "min_value": 0.0, "max_value": 1.0}),
     ])
     t = Tree(tree)
     gi = t.node("NodeGroupInput")
@@ -69,24 +88,73 @@ def shading_group():
     t.set(lerp.inputs[6], I["Root Color"])
     t.set(lerp.inputs[7], I["Tip Color"])
     dim = t.math("MULTIPLY", I["Brightness"], shade.outputs["Result"])
-    color = t.vmath("SCALE", lerp.outputs[2], scale=dim)
+    albedo = t.vmath("SCALE", lerp.outputs[2], scale=dim)
+    sheen_scale = t.math("MULTIPLY", I["Sheen Strength"], shade.outputs["Result"])
+    # the sheen as a diffuse colour: sheen / unshadowed irradiance, relit (and shadowed) by the renderer
+    ratio = t.vmath("DIVIDE", I["Sheen"], t.vmath("MAXIMUM", I["Irradiance"], (_EPS, _EPS, _EPS)))
+    shadowed = t.vmath("SCALE", ratio, scale=t.math("MULTIPLY", sheen_scale, I["Sheen Shadowing"]))
+    shell = t.math("SUBTRACT", 1.0, I["Is Fin"])
+    colour = t.vmath("SCALE", t.vmath("ADD", albedo, shadowed), scale=shell)
+    skin_normal = t.vmath("NORMALIZE", I["Base Normal"])
     diffuse = t.node("ShaderNodeBsdfDiffuse")
-    t.link(color, diffuse.inputs["Color"])
+    t.link(colour, diffuse.inputs["Color"])
     # shade with the skin's normal: a fin card lit by its own normal would flash as it turns to the light
-    t.link(t.vmath("NORMALIZE", I["Base Normal"]), diffuse.inputs["Normal"])
-    # 1 / pi as in a diffuse BSDF, so a sun of strength E gives sheen and diffuse on the same scale
-    sheen = t.vmath("SCALE", I["Sheen"], scale=t.math("MULTIPLY", t.math("MULTIPLY", I["Sheen Strength"], 1.0 / math.pi), shade.outputs["Result"]))
+    t.link(skin_normal, diffuse.inputs["Normal"])
+    # with Sheen Shadowing off, the old unshadowed sheen as emission (1 / pi as in a diffuse BSDF)
+    unshadowed = t.vmath("SCALE", I["Sheen"], scale=t.math("MULTIPLY", sheen_scale,
+                                                          t.math("MULTIPLY", t.math("SUBTRACT", 1.0, I["Sheen Shadowing"]), 1.0 / math.pi)))
+    unshadowed = t.vmath("SCALE", unshadowed, scale=shell)
+    # Fins: a card whose shading normal (the skin's) lies in its own plane. Neither renderer lights that
+    # reliably (Cycles bends a normal perpendicular to the view, EEVEE measured 17 % low), so fins take
+    # the lamps' irradiance on the skin normal, computed here, with the hair's colour and sheen: the
+    # same in both engines, but without cast shadows or world light (a thin silhouette fringe).
+    fin_light = t.vmath("ADD", t.vmath("MULTIPLY", albedo, I["Irradiance"]), t.vmath("SCALE", I["Sheen"], scale=sheen_scale))
+    unshadowed = t.vmath("ADD", unshadowed, t.vmath("SCALE", fin_light, scale=t.math("MULTIPLY", I["Is Fin"], 1.0 / math.pi)))
+    # seen by the camera only (directly or through other shells): in a path tracer emission would light
+    # the fur around it, which a highlight must not. Not "Is Camera Ray": Cycles clears it behind the
+    # first transparent shell; a ray depth of 0 (transparency does not count) is what the camera sees.
+    camera_only = t.math("LESS_THAN", t.node("ShaderNodeLightPath").outputs["Ray Depth"], 0.5)
     emit = t.node("ShaderNodeEmission")
-    t.link(sheen, emit.inputs["Color"])
+    t.link(t.vmath("SCALE", unshadowed, scale=camera_only), emit.inputs["Color"])
     add = t.node("ShaderNodeAddShader")
     t.link(diffuse.outputs[0], add.inputs[0])
     t.link(emit.outputs[0], add.inputs[1])
+    out = t.node("NodeGroupOutput")
+    transparent = t.node("ShaderNodeBsdfTransparent").outputs[0]
     mix = t.node("ShaderNodeMixShader")
     t.link(alpha, mix.inputs["Fac"])
-    t.link(t.node("ShaderNodeBsdfTransparent").outputs[0], mix.inputs[1])
+    t.link(transparent, mix.inputs[1])
     t.link(add.outputs[0], mix.inputs[2])
-    t.link(mix.outputs[0], t.node("NodeGroupOutput").inputs["Shader"])
-    tree["pelt_version"] = SHADING_VERSION
+    t.link(mix.outputs[0], out.inputs["Shader"])
+    # Cycles' Diffuse BSDF takes light only from the viewer's side of the *geometric* surface, so a shell
+    # seen from behind (at the silhouette) went dark there (the fringe measured 1.7x brighter in EEVEE,
+    # whose diffuse answers max(0, N.L) on either side). Where Cycles sees a shell's back, a Translucent
+    # BSDF about -N gives the same max(0, N.L), shadows included, and gathers its indirect light from
+    # the outside as the diffuse lobe does from the front.
+    backfacing = geom.outputs["Backfacing"]
+    front = t.node("ShaderNodeBsdfDiffuse")
+    t.link(t.vmath("SCALE", colour, scale=t.math("SUBTRACT", 1.0, backfacing)), front.inputs["Color"])
+    t.link(skin_normal, front.inputs["Normal"])
+    back = t.node("ShaderNodeBsdfTranslucent")
+    t.link(t.vmath("SCALE", colour, scale=backfacing), back.inputs["Color"])
+    t.link(t.vmath("SCALE", skin_normal, scale=-1.0), back.inputs["Normal"])
+    lobe = t.node("ShaderNodeAddShader")
+    t.link(front.outputs[0], lobe.inputs[0])
+    t.link(back.outputs[0], lobe.inputs[1])
+    cycles_add = t.node("ShaderNodeAddShader")
+    t.link(lobe.outputs[0], cycles_add.inputs[0])
+    t.link(emit.outputs[0], cycles_add.inputs[1])
+    # Bounce rays pass through the fur in Cycles: light scattered from shell to shell (which EEVEE's
+    # shells cannot have) made the bear's fur 17 % brighter there. The fur still receives the bounce
+    # light of everything else.
+    path = t.node("ShaderNodeLightPath")
+    bounce = t.math("MAXIMUM", path.outputs["Is Diffuse Ray"], path.outputs["Is Transmission Ray"])
+    cycles = t.node("ShaderNodeMixShader")
+    t.link(t.math("MULTIPLY", alpha, t.math("SUBTRACT", 1.0, bounce)), cycles.inputs["Fac"])
+    t.link(transparent, cycles.inputs[1])
+    t.link(cycles_add.outputs[0], cycles.inputs[2])
+    t.link(cycles.outputs[0], out.inputs["Cycles Shader"])
+    tree[SHADING_TAG] = SHADING_VERSION
     return tree
 
 
@@ -95,18 +163,57 @@ def scene_lights(scene):
     return sorted((o for o in scene.objects if o.type == "LIGHT"), key=lambda o: o.name)
 
 
-def lights_key(scene) -> str:
-    return "|".join(f"{o.name}:{o.data.type}" for o in scene_lights(scene))
+def lights_key(scene, lut_image=None) -> str:
+    key = "|".join(f"{o.name}:{o.data.type}" for o in scene_lights(scene))
+    if lut_image is not None:
+        key += f"#{lut_image.name}:{lut_image.size[0]}"
+    return key
 
 
-def lights_group(name: str, lut_image, scene):
-    """Sum over the scene's lights of the lookup texture's sheen, each light's direction, colour and
-    strength carried by drivers that are simple expressions (they run with auto-run scripts off)."""
-    tree = bpy.data.node_groups.get(name) or bpy.data.node_groups.new(name, "ShaderNodeTree")
+def _lut_bilinear(t, lut_image, u, v):
+    """The lookup texture at (u, v) in [-1, 1], filtered by hand: four unfiltered (Closest) taps blended
+    bilinearly. A filtered image node lets the GPU pick its footprint from screen-space derivatives of
+    (u, v), which are not smooth across a stack of dithered shells: EEVEE then drew a 2- and 4-pixel
+    grid over the fur (with anisotropic filtering on; none with Closest taps or filtering off)."""
+    size = float(lut_image.size[0])
+
+    def texel(c):   # texel-centre coordinate, its floor and fraction
+        x = t.math("SUBTRACT", t.math("MULTIPLY", t.math("MULTIPLY_ADD", c, 0.5, 0.5), size), 0.5)
+        x0 = t.math("FLOOR", x)
+        return x0, t.math("SUBTRACT", x, x0)
+
+    x0, fx = texel(u)
+    y0, fy = texel(v)
+    taps = {}
+    for dx in (0, 1):
+        for dy in (0, 1):
+            uv = t.node("ShaderNodeCombineXYZ")
+            t.link(t.math("DIVIDE", t.math("ADD", x0, dx + 0.5), size), uv.inputs["X"])
+            t.link(t.math("DIVIDE", t.math("ADD", y0, dy + 0.5), size), uv.inputs["Y"])
+            tex = t.node("ShaderNodeTexImage", image=lut_image, interpolation="Closest", extension="EXTEND")
+            t.link(uv.outputs[0], tex.inputs["Vector"])
+            taps[dx, dy] = tex.outputs["Color"]
+
+    def mix(fac, a, b):
+        n = t.node("ShaderNodeMix", data_type="RGBA", blend_type="MIX")
+        t.set(n.inputs["Factor"], fac)
+        t.set(n.inputs[6], a)
+        t.set(n.inputs[7], b)
+        return n.outputs[2]
+
+    return mix(fy, mix(fx, taps[0, 0], taps[1, 0]), mix(fx, taps[0, 1], taps[1, 1]))
+
+
+def lights_group(name: str, lut_image, scene, existing=None):
+    """Per light, the lookup texture's sheen times its unshadowed irradiance (output Sheen) and that
+    irradiance (output Irradiance). Each light's direction, colour and strength come through drivers
+    that are simple expressions, so they run with auto-run scripts off."""
+    tree = existing or bpy.data.node_groups.new(name, "ShaderNodeTree")
     if tree.animation_data:
         tree.animation_data_clear()
     interface(tree, [
         ("Sheen", "OUTPUT", "NodeSocketColor", {}),
+        ("Irradiance", "OUTPUT", "NodeSocketColor", {}),
         ("Tangent", "INPUT", "NodeSocketVector", {}),
         ("Normal", "INPUT", "NodeSocketVector", {}),
     ])
@@ -116,8 +223,7 @@ def lights_group(name: str, lut_image, scene):
     tangent = t.vmath("NORMALIZE", gi.outputs["Tangent"])
     normal = t.vmath("NORMALIZE", gi.outputs["Normal"])
     v = t.vmath("DOT_PRODUCT", tangent, geom.outputs["Incoming"], out="Value")
-    y = t.math("MULTIPLY_ADD", v, 0.5, 0.5)
-    total = None
+    sheen_total = irradiance_total = None
     tree.animation_data_create()
     for light in scene_lights(scene):
         sun = light.data.type == "SUN"
@@ -141,34 +247,32 @@ def lights_group(name: str, lut_image, scene):
             # Blender's point lights: radiant intensity P / (4 pi), and its extra 1 / pi
             strength = t.math("DIVIDE", power.outputs[0], t.math("MULTIPLY", d2, 4 * math.pi * math.pi))
         u = t.vmath("DOT_PRODUCT", tangent, to_light, out="Value")
-        uv = t.node("ShaderNodeCombineXYZ")
-        t.link(t.math("MULTIPLY_ADD", u, 0.5, 0.5), uv.inputs["X"])
-        t.link(y, uv.inputs["Y"])
-        lut = t.node("ShaderNodeTexImage", image=lut_image, interpolation="Linear", extension="EXTEND")
-        t.link(uv.outputs[0], lut.inputs["Vector"])
         rgb = t.node("ShaderNodeSeparateColor")
-        t.link(lut.outputs["Color"], rgb.inputs[0])
+        t.link(_lut_bilinear(t, lut_image, u, v), rgb.inputs[0])
         lobe = t.math("MULTIPLY_ADD", rgb.outputs[2], 0.5, rgb.outputs[1])   # primary + half the secondary
-        # no sheen on the unlit side (soft terminator), then light colour and strength
-        lit = t.math("DIVIDE", t.math("ADD", t.vmath("DOT_PRODUCT", normal, to_light, out="Value"), 0.25), 1.25, clamp=True)
-        term = t.vmath("SCALE", col.outputs[0], scale=t.math("MULTIPLY", t.math("MULTIPLY", lobe, lit), strength))
-        total = term if total is None else t.vmath("ADD", total, term)
+        # this light's unshadowed irradiance on the skin, per colour channel
+        cosine = t.math("MAXIMUM", t.vmath("DOT_PRODUCT", normal, to_light, out="Value"), 0.0)
+        irradiance = t.vmath("SCALE", col.outputs[0], scale=t.math("MULTIPLY", cosine, strength))
+        term = t.vmath("SCALE", irradiance, scale=lobe)
+        sheen_total = term if sheen_total is None else t.vmath("ADD", sheen_total, term)
+        irradiance_total = irradiance if irradiance_total is None else t.vmath("ADD", irradiance_total, irradiance)
     out = t.node("NodeGroupOutput")
-    if total is not None:
-        t.link(total, out.inputs["Sheen"])
-    tree["pelt_lights_key"] = lights_key(scene)
+    if sheen_total is not None:
+        t.link(sheen_total, out.inputs["Sheen"])
+        t.link(irradiance_total, out.inputs["Irradiance"])
+    tree[LIGHTS_TAG] = lights_key(scene, lut_image)
     return tree
 
 
-def _material(name):
-    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+def _material(name, existing=None):
+    mat = existing or bpy.data.materials.new(name)
     mat.use_nodes = True
     compat.set_dithered(mat)
     mat.use_backface_culling = False
     return mat
 
 
-def _common(t: Tree, lights, settings):
+def _common(t: Tree, lights):
     """Attribute nodes, the lights group and the shading group every fur material shares."""
     def attr(name):
         return t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=name)
@@ -189,38 +293,58 @@ def _common(t: Tree, lights, settings):
     t.link(density, shade.inputs["Density"])
     t.link(to_world_n.outputs[0], shade.inputs["Base Normal"])
     t.link(sheen.outputs["Sheen"], shade.inputs["Sheen"])
-    apply_settings_to_node(shade, settings)
-    out = t.node("ShaderNodeOutputMaterial")
-    t.link(shade.outputs["Shader"], out.inputs["Surface"])
+    t.link(sheen.outputs["Irradiance"], shade.inputs["Irradiance"])
+    # The look comes from the coat object's own custom properties (object attributes): a change is a
+    # uniform to EEVEE, no shader rebuild; coats differing only in look share one material; and a file
+    # renders without Pelt, which is not needed to read them.
+    for socket_name, key, _default in SETTINGS:
+        look = t.node("ShaderNodeAttribute", attribute_type="OBJECT", attribute_name=look_attribute(key))
+        t.link(look.outputs["Color"] if socket_name.endswith("Color") else look.outputs["Fac"], shade.inputs[socket_name])
+    for target, socket in (("EEVEE", "Shader"), ("CYCLES", "Cycles Shader")):
+        out = t.node("ShaderNodeOutputMaterial", target=target)
+        t.link(shade.outputs[socket], out.inputs["Surface"])
     uv = attr(A.UV).outputs["Vector"]
     return shade, uv, height
 
 
-def shell_material(name, image, group_index, slices, color_image, lights, settings):
-    """Shells whose slice lies in ``image`` (four slices, one per channel): picks the channel of
-    slice ceil(h * slices) - 1, so each slice keeps its own mip chain."""
-    mat = _material(name)
+def shell_material(name, image, group_index, slices, color_image, lights, existing=None):
+    """Shells whose slice lies in ``image`` (four slices, one per channel). A shell at relative height h
+    shows slice round(h * slices) - 1 (shells sit at slice heights), and stands for ``pelt_weight``
+    slices (0 for a faded-out shell)."""
+    mat = _material(name, existing)
     t = Tree(mat.node_tree)
-    shade, uv, height = _common(t, lights, settings)
+    shade, uv, height = _common(t, lights)
     tex = t.node("ShaderNodeTexImage", image=image, interpolation="Linear", extension="REPEAT")
     t.link(uv, tex.inputs["Vector"])
     rgb = t.node("ShaderNodeSeparateColor")
     t.link(tex.outputs["Color"], rgb.inputs[0])
-    slice_index = t.math("MINIMUM", t.math("MAXIMUM", t.math("SUBTRACT", t.math("CEIL", t.math("MULTIPLY", height, float(slices))), 1.0), 0.0), float(slices - 1))
+    slice_index = t.math("SUBTRACT", t.math("ROUND", t.math("MULTIPLY", height, float(slices))), 1.0)
     channel = t.math("SUBTRACT", slice_index, float(group_index * A.SLICES_PER_IMAGE))
     coverage = None
     for c, socket in enumerate((rgb.outputs[0], rgb.outputs[1], rgb.outputs[2], tex.outputs["Alpha"])):
         pick = t.math("SUBTRACT", 1.0, t.math("MINIMUM", t.math("ABSOLUTE", t.math("SUBTRACT", channel, float(c))), 1.0))
         part = t.math("MULTIPLY", pick, socket)
         coverage = part if coverage is None else t.math("ADD", coverage, part)
-    # Fewer shells than slices (Auto mode far away): each shell stands for slices / shells slices, so
-    # its opacity compounds as 1 - (1 - a)^(slices / shells) and the coat keeps its density.
-    drawn = t.math("MAXIMUM", t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=A.SHELL_COUNT).outputs["Fac"], 1.0)
-    clear = t.math("POWER", t.math("SUBTRACT", 1.0, coverage, clamp=True), t.math("DIVIDE", float(slices), drawn))
-    t.link(t.math("SUBTRACT", 1.0, clear, clamp=True), shade.inputs["Coverage"])
     col = t.node("ShaderNodeTexImage", image=color_image, interpolation="Linear", extension="REPEAT")
     t.link(uv, col.inputs["Vector"])
     t.link(_red(t, col), shade.inputs["Brightness"])
+    # A shell standing for w slices (fewer shells than slices) stands in for the others with their
+    # share of the coat's whole transmittance T = 1 - union (the colour map's alpha): (1 - a) T^fill,
+    # fill being their part of the coat's mean optical depth (furgen.shells). The drawn shells
+    # together keep the coat's coverage, placed where the slices hold it. Compounding its own coverage
+    # (1 - (1 - a)^w) instead counted the same hairs w times: Cycles, which samples every texel, lost
+    # 20-40 % of the bear's coverage at 8 and 4 of 32 shells. A shell coming in ramps up from 0.
+    weight = t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=A.WEIGHT).outputs["Fac"]
+    union = col.outputs["Alpha"]
+    own = t.math("POWER", t.math("MAXIMUM", t.math("SUBTRACT", 1.0, coverage), 1e-4), t.math("MINIMUM", weight, 1.0))
+    share = t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=A.FILL).outputs["Fac"]
+    rest = t.math("POWER", t.math("MAXIMUM", t.math("SUBTRACT", 1.0, union), 1e-4), share)
+    # transmittances floored above 0 so that a weight of 0 gives exactly 0 opacity, never 0^0
+    t.link(t.math("SUBTRACT", 1.0, t.math("MULTIPLY", own, rest), clamp=True), shade.inputs["Coverage"])
+    # ... and it is coloured (root to tip, self-shadow) at the middle of the slices it stands for, not
+    # at its own height: the top shells would otherwise paint the lower hairs in tip colours
+    group_middle = t.math("SUBTRACT", height, t.math("DIVIDE", t.math("MAXIMUM", t.math("SUBTRACT", weight, 1.0), 0.0), 2.0 * slices))
+    t.link(t.math("MAXIMUM", group_middle, 0.0), shade.inputs["Height"])
     shade.inputs["Is Fin"].default_value = 0.0
     return mat
 
@@ -231,10 +355,10 @@ def _red(t, tex_node):
     return sep.outputs[0]
 
 
-def fin_material(name, fin_image, color_brightness, lights, settings):
-    mat = _material(name)
+def fin_material(name, fin_image, color_brightness, lights, existing=None):
+    mat = _material(name, existing)
     t = Tree(mat.node_tree)
-    shade, uv, _height = _common(t, lights, settings)
+    shade, uv, _height = _common(t, lights)
     tex = t.node("ShaderNodeTexImage", image=fin_image, interpolation="Linear", extension="REPEAT")
     t.link(uv, tex.inputs["Vector"])
     t.link(tex.outputs["Alpha"], shade.inputs["Coverage"])
@@ -243,19 +367,15 @@ def fin_material(name, fin_image, color_brightness, lights, settings):
     return mat
 
 
-def apply_settings_to_node(node, settings: dict):
-    for socket_name, key, _default in SETTINGS:
+def look_attribute(key: str) -> str:
+    """The coat object's custom property that carries one look setting to its materials."""
+    return f"pelt_{key}"
+
+
+def apply_look(obj, settings: dict):
+    """Write a coat's look settings where its materials read them (no material changes)."""
+    for _socket, key, _default in SETTINGS:
         if key in settings:
             value = settings[key]
-            if socket_name.endswith("Color") and len(value) == 3:
-                value = (*value, 1.0)
-            node.inputs[socket_name].default_value = value
-
-
-def apply_settings(material, settings: dict) -> bool:
-    """Update a fur material's parameters in place (no rebake). Returns False if it is not Pelt's."""
-    node = material.node_tree.nodes.get("Pelt Fur Shading") if material.node_tree else None
-    if node is None:
-        return False
-    apply_settings_to_node(node, settings)
-    return True
+            obj[look_attribute(key)] = tuple(float(c) for c in value) if isinstance(value, (tuple, list)) else float(value)
+    obj.update_tag()

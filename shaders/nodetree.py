@@ -51,14 +51,22 @@ class Tree:
 
 
 def interface(tree, sockets):
-    """(Re)declare a node group's interface: [(name, in_out, socket_type, props), …]."""
-    tree.interface.clear()
+    """(Re)declare a node group's interface: [(name, in_out, socket_type, props), …].
+
+    An interface that already has these sockets is kept (only their properties are set again): clearing
+    it would unlink every group node that uses the tree, in every material and modifier."""
+    have = [(i.name, i.in_out, i.socket_type) for i in tree.interface.items_tree if i.item_type == "SOCKET"]
+    want = [(name, in_out, kind) for name, in_out, kind, _props in sockets]
+    if have != want:
+        tree.interface.clear()
+        for name, in_out, kind, _props in sockets:
+            tree.interface.new_socket(name, in_out=in_out, socket_type=kind)
     made = {}
-    for name, in_out, kind, props in sockets:
-        s = tree.interface.new_socket(name, in_out=in_out, socket_type=kind)
+    items = [i for i in tree.interface.items_tree if i.item_type == "SOCKET"]
+    for item, (name, _in_out, _kind, props) in zip(items, sockets):
         for k, v in props.items():
-            setattr(s, k, v)
-        made[name] = s
+            setattr(item, k, v)
+        made[name] = item
     return made
 
 

@@ -1,5 +1,7 @@
 """Shared helpers for the Blender tests: numpy views of evaluated meshes, meshes from arrays, small renders."""
 
+import sys
+
 import numpy as np
 
 
@@ -53,37 +55,105 @@ def sphere(segments=16, rings=8, radius=1.0, name=None):
     return obj
 
 
+def black_world(scene):
+    """No world light at all (the factory world's Background node ignores ``world.color``)."""
+    import bpy
+    scene.world = scene.world or bpy.data.worlds.new("World")
+    scene.world.color = (0.0, 0.0, 0.0)
+    if scene.world.node_tree is not None:
+        for node in scene.world.node_tree.nodes:
+            if node.bl_idname == "ShaderNodeBackground":
+                node.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+
+
 def datablock_names():
     import bpy
     return {kind: sorted(x.name for x in getattr(bpy.data, kind))
             for kind in ("objects", "meshes", "materials", "images", "node_groups")}
 
 
-def render_image(scene, size=64, samples=4, engine="EEVEE"):
+def render_image(scene, size=64, samples=4, engine="EEVEE", linear=False, fur_shadows=False):
+    """Render ``scene`` and return its pixels (size, size, 4), row 0 at the bottom. ``linear``: scene
+    linear light from an OpenEXR file (PNG pixels are display-encoded). Fur casts no shadows unless
+    asked: fur shadows cost minutes on a software renderer."""
     import os
     import tempfile
     import bpy
     import importlib
-    compat = importlib.import_module("bl_ext.user_default.pelt.compat")
+    compat = importlib.import_module("bl_ext.user_default.pelt.compat") if "bl_ext.user_default.pelt" in sys.modules else None
     scene.render.resolution_x = scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
     if engine == "EEVEE":
-        scene.render.engine = compat.EEVEE
+        scene.render.engine = compat.EEVEE if compat else ("BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT")
         scene.eevee.taa_render_samples = samples
         scene.eevee.shadow_resolution_scale = 0.25
     else:
         scene.render.engine = "CYCLES"
         scene.cycles.samples = samples
         scene.cycles.device = "CPU"
-    for o in scene.objects:
-        if o.type == "MESH" and o.modifiers.get("Pelt"):   # works with Pelt disabled too
-            o.visible_shadow = False
-    path = os.environ.get("PELT_RENDER_TO") or os.path.join(tempfile.mkdtemp(), "r.png")
+        scene.cycles.use_denoising = False
+    if not fur_shadows:
+        for o in scene.objects:
+            if o.type == "MESH" and o.modifiers.get("Pelt"):   # works with Pelt disabled too
+                o.visible_shadow = False
+    ext = "exr" if linear else "png"
+    path = os.path.join(tempfile.mkdtemp(), f"r.{ext}")
     scene.render.filepath = path
-    scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.file_format = "OPEN_EXR" if linear else "PNG"
     bpy.ops.render.render(write_still=True)
     img = bpy.data.images.load(path)
     px = np.empty(size * size * 4, np.float32)
     img.pixels.foreach_get(px)
     bpy.data.images.remove(img)
     return px.reshape(size, size, 4)
+
+
+class RenderCounts:
+    """A render engine for tests that renders nothing but records, for each render, the vertex count of
+    named objects as the *render* depsgraph evaluates them (the viewport one answers Is Viewport True)."""
+
+    def __init__(self, *names):
+        import bpy
+        self.names = names
+        self.counts = []
+        recorder = self
+
+        class PELT_TEST_count_engine(bpy.types.RenderEngine):
+            bl_idname = "PELT_TEST_COUNT"
+            bl_label = "Pelt test counter"
+
+            def render(self, depsgraph):
+                row = {}
+                for name in recorder.names:
+                    ob = bpy.data.objects[name].evaluated_get(depsgraph)
+                    row[name] = len(ob.data.vertices)
+                recorder.counts.append(row)
+                r = depsgraph.scene.render
+                result = self.begin_result(0, 0, r.resolution_x * r.resolution_percentage // 100,
+                                           r.resolution_y * r.resolution_percentage // 100)
+                self.end_result(result)
+
+        self.engine = PELT_TEST_count_engine
+
+    def __enter__(self):
+        import bpy
+        bpy.utils.register_class(self.engine)
+        return self
+
+    def __exit__(self, *exc):
+        import bpy
+        bpy.utils.unregister_class(self.engine)
+        return False
+
+    def render(self, scene, frame=None):
+        """One render at ``frame`` (the resolution stays: the shell count depends on it)."""
+        import bpy
+        engine = scene.render.engine
+        scene.render.engine = "PELT_TEST_COUNT"
+        if frame is not None:
+            scene.frame_set(frame)
+        try:
+            bpy.ops.render.render()
+        finally:
+            scene.render.engine = engine
+        return self.counts[-1]

@@ -1,19 +1,21 @@
-"""The main job: the demo renders a furry bear whose head turns; the README's commands stay true."""
+"""The main job: the demo renders a furry bear whose head turns; its file renders the same without Pelt."""
 
-import re
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
+from benchmarks import metrics
 from conftest import ROOT
 
 
 def run_demo(out, *extra):
     cmd = [sys.executable, str(ROOT / "scripts" / "demo.py"), "--resolution", "64", "--samples", "2",
-           "--frames", "2", "--transparent", "--out", str(out), *extra]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+           "--transparent", "--out", str(out), *extra]
+    if "--frames" not in extra:
+        cmd += ["--frames", "2"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     return r.stdout
 
@@ -47,6 +49,26 @@ def test_demo_shows_fur_and_a_turning_head(tmp_path):
     assert diff[top].mean() > 3 * diff[bottom].mean() and diff[top].mean() > 0.01
 
 
+@pytest.mark.render
+def test_head_turn_with_motion_blur_shows_no_pops(tmp_path):
+    # The Auto coat's head turn, blurred, changes from frame to frame per tile of fur no more than the
+    # same turn with a fixed shell count (which cannot pop).
+    import bpy
+    frames = 5
+    run_demo(tmp_path / "auto", "--frames", str(frames), "--motion-blur")
+    run_demo(tmp_path / "fixed", "--frames", str(frames), "--motion-blur", "--shells", "32")
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "auto" / "bear.blend"), load_ui=False)
+    assert bpy.context.scene.render.use_motion_blur
+
+    def steps(folder):
+        imgs = [load(folder / f"bear_{f:04d}.png") for f in range(1, frames + 1)]
+        mask = np.all([im[..., 3] > 0.5 for im in imgs], axis=0)
+        return metrics.tile_changes(imgs, mask, tile=8)
+
+    auto, fixed = steps(tmp_path / "auto"), steps(tmp_path / "fixed")
+    assert auto.max() <= 1.5 * fixed.max() + 0.01, (auto.max(), fixed.max())
+
+
 RENDER_WITHOUT_PELT = """
 import os, sys, tempfile
 os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp()   # a user folder where Pelt was never installed
@@ -68,59 +90,3 @@ def test_saved_bear_renders_the_same_without_pelt(tmp_path):
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     first = load(tmp_path / "fur" / "bear_0001.png")
     assert np.abs(load(again) - first).mean() < 0.01
-
-
-def _readme_commands():
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    blocks = re.findall(r"```(?:sh|bash)\n(.*?)```", text, flags=re.S)
-    return [line.strip() for b in blocks for line in b.splitlines() if line.strip() and not line.startswith("#")]
-
-
-# How each README command is exercised. CI runs `make test` itself (.ci/run); the blender binary is not
-# on this machine, so its form is checked by running the same script through the bpy module with "--".
-COVERED = {
-    "make demo": "test_readme_make_demo_runs",
-    "make test": ".ci/run",
-    "make build": "test_readme_build_and_furgen_commands",
-    "python -m furgen --preset bear --out out/fur": "test_readme_build_and_furgen_commands",
-    "blender -b --python scripts/demo.py -- --resolution 240": "test_readme_make_demo_runs (same script, '--' arguments)",
-    "python scripts/demo.py --frames 24 --out out/turn": "test_demo_shows_fur_and_a_turning_head",
-    "python my_fur_script.py": "test_readme_script_example",
-}
-
-
-def test_every_readme_command_is_exercised():
-    commands = _readme_commands()
-    assert "make demo" in commands[:3] and "make test" in commands[:3]
-    for cmd in commands:
-        assert cmd in COVERED, f"README command not run by any test or CI: {cmd!r}"
-
-
-def test_readme_build_and_furgen_commands(tmp_path):
-    r = subprocess.run(["make", "build"], cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0 and "pelt-" in r.stdout, r.stdout + r.stderr
-    r = subprocess.run([sys.executable, "-m", "furgen", "--preset", "bear", "--out", str(tmp_path / "fur")],
-                       cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    assert (tmp_path / "fur" / "shell_031.png").exists() and (tmp_path / "fur" / "params.json").exists()
-
-
-@pytest.mark.render
-def test_readme_make_demo_runs(tmp_path):
-    args = f"-- --resolution 48 --samples 1 --out {tmp_path}"
-    r = subprocess.run(["make", "demo", f"DEMO_ARGS={args}"], cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
-    assert (tmp_path / "bear.png").exists() and (tmp_path / "bear.blend").exists()
-
-
-@pytest.mark.render
-def test_readme_script_example(tmp_path, blender):
-    import bpy
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    code = re.search(r"```python\n(.*?)```", text, flags=re.S).group(1)
-    assert len(code.strip().splitlines()) <= 12
-    code = code.replace("/tmp/sheep.png", str(tmp_path / "sheep.png"))
-    exec(compile(code, "README.md", "exec"), {})
-    assert (tmp_path / "sheep.png").exists()
-    fur = bpy.data.objects["Sphere Fur"]
-    assert fur.pelt.is_fur and len(fur.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.vertices) > 0

@@ -47,7 +47,7 @@ def _footprint():
     import bpy
     classes = sorted(n for n in dir(bpy.types) if n.startswith("PELT_"))
     handlers = sorted(getattr(h, "__name__", repr(h)) for lst in (bpy.app.handlers.depsgraph_update_post,
-                      bpy.app.handlers.load_post, bpy.app.handlers.render_init) for h in lst)
+                      bpy.app.handlers.load_post, bpy.app.handlers.render_init, bpy.app.handlers.save_pre) for h in lst)
     ops = sorted(n for n in dir(bpy.ops.pelt))
     return classes, handlers, ops, hasattr(bpy.types.Object, "pelt"), bpy.app.timers.is_registered
 
@@ -57,10 +57,10 @@ def test_enable_disable_enable_leaves_nothing_stale(blender):
     import bpy
     classes, handlers, ops, has_prop, _ = _footprint()
     assert "PELT_OT_add_fur" in classes and has_prop and "add_fur" in ops
-    assert handlers.count("pelt_lights_changed") == 1
+    assert handlers.count("pelt_depsgraph_changed") == 1 and handlers.count("pelt_scan_stale_shots") == 2   # render_init, save_pre
     addon_utils.disable(EXTENSION_MODULE, default_set=True)
     c2, h2, _ops2, p2, _ = _footprint()
-    assert c2 == [] and "pelt_lights_changed" not in h2 and not p2
+    assert c2 == [] and not any(h.startswith("pelt_") for h in h2) and not p2
     assert not hasattr(bpy.types, "PELT_OT_add_fur")
     addon_utils.enable(EXTENSION_MODULE, default_set=True)
     c3, h3, o3, p3, _ = _footprint()

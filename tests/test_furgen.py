@@ -156,28 +156,77 @@ def test_params_roundtrip_json():
 
 # --- rasterisation --------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("res", [16, 64, 256, 1024, 4096])
-@pytest.mark.parametrize("thickness_texels", [0.1, 0.5, 1.0, 3.0, 10.0])
-def test_mean_coverage_matches_analytic(res, thickness_texels):
-    diameter = thickness_texels / res                      # tile_size = 1
-    # as many hairs as fit without touching (blue-noise spacing keeps them apart), at most 2000
-    n = int(min(2000, max(1, 0.3 / diameter ** 2), 0.05 * res * res))
-    p = FurParams(shells=1, resolution=res, max_height=0.01, tile_size=1.0, density=float(n),
-                  thickness_base=diameter, thickness_tip=diameter, length=1.0, memory_limit=furgen.GIB)
-    tex = furgen.generate(p, rng=4)
-    mean = tex.shells[0, ..., 3].astype(np.float64).mean()
-    analytic = n * np.pi * (diameter / 2) ** 2
-    assert abs(mean / analytic - 1) < 0.03
+def one_hair(res, diameter_texels, seed=3, **kw):
+    """A tile holding one straight hair, its coverage rolled so that the hair sits mid-tile (no wrap),
+    and its position in texel coordinates (texel i spans [i, i + 1))."""
+    d = diameter_texels / res
+    p = FurParams(shells=1, resolution=res, max_height=0.01, tile_size=1.0, density=1.0,
+                  thickness_base=d, thickness_tip=d, memory_limit=4 * furgen.GIB, **kw)
+    tex = furgen.generate(p, rng=seed)
+    root = tex.strands.root[0] * res
+    shift = (res // 2 - np.floor(root)).astype(int)
+    shells = np.roll(tex.shells[0, ..., 3].astype(np.float64), (shift[1], shift[0]), axis=(0, 1))
+    fin = np.roll(tex.fin[..., 3].astype(np.float64), shift[0], axis=1)
+    return shells, fin, root + shift
 
 
-def test_subtexel_hair_keeps_fractional_coverage():
-    p = FurParams(shells=1, resolution=64, max_height=0.01, tile_size=1.0, density=1.0,
-                  thickness_base=0.1 / 64, thickness_tip=0.1 / 64)
-    a = furgen.generate(p, rng=0).shells[0, ..., 3]
+def exact_disc(res, cx, cy, r, ss=8):
+    """Fraction of each texel inside the disc, supersampled ss x ss on the boundary band."""
+    ys, xs = np.mgrid[0:res, 0:res] + 0.5
+    d = np.hypot(xs - cx, ys - cy)
+    cov = (d < r).astype(np.float64)
+    iy, ix = np.nonzero(np.abs(d - r) < 1.5)
+    o = (np.arange(ss) + 0.5) / ss - 0.5
+    sub = np.hypot(ix[:, None, None] + 0.5 + o[None, None, :] - cx, iy[:, None, None] + 0.5 + o[None, :, None] - cy)
+    cov[iy, ix] = (sub < r).mean(axis=(1, 2))
+    return cov
+
+
+@pytest.mark.parametrize("diameter", [0.1, 0.3, 0.9, 3.0, 12.0])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_hair_lands_where_it_is(diameter, seed):
+    # the coverage's centroid is the hair's position: exactly for sub-texel hairs (bilinear splat),
+    # to a twentieth of a texel for wider ones; a half-texel convention slip would be 0.5 off
+    a, _fin, where = one_hair(64, diameter, seed)
+    ys, xs = np.mgrid[0:64, 0:64] + 0.5
+    centroid = np.array([(a * xs).sum(), (a * ys).sum()]) / a.sum()
+    np.testing.assert_allclose(centroid, where, atol=1e-6 if diameter < 1.1 else 0.06)
+    # and its area: exactly, but for wide hairs whose renormalised interior is clipped at full coverage
+    np.testing.assert_allclose(a.sum(), np.pi * (diameter / 2) ** 2, rtol=1e-5 if diameter < 1.1 else 5e-3)
+    assert (a > 0).sum() <= (4 if diameter < 1.1 else (diameter + 3) ** 2)        # nowhere else
+
+
+@pytest.mark.parametrize("res,diameter", [(64, 12.0), (256, 40.0), (2048, 1300.0)])
+def test_wide_hair_has_the_disc_profile(res, diameter):
+    # 1300 texels: footprints above 1 M elements take the row-block path (no renormalisation)
+    a, _fin, (cx, cy) = one_hair(res, diameter)
+    exact = exact_disc(res, cx, cy, diameter / 2)
+    err = np.abs(a - exact)
+    assert err.max() < 0.15
+    assert err.sum() / (np.pi * diameter) < 0.05           # per texel of perimeter
+    np.testing.assert_allclose(a.sum(), exact.sum(), rtol=2e-3)
+    ys, xs = np.mgrid[0:res, 0:res] + 0.5
+    d = np.hypot(xs - cx, ys - cy)
+    assert (a[d < diameter / 2 - 1.5] > 0.99).all() and (a[d > diameter / 2 + 1.5] == 0.0).all()
+
+
+@pytest.mark.parametrize("res,diameter", [(64, 6.0), (2048, 700.0)])
+def test_fin_strip_draws_a_hair_its_width(res, diameter):
+    # in the fin strip (seen from the side) a straight hair is a band of its width in every row it
+    # reaches; 700 texels takes the wide 1-D path (no renormalisation)
+    _a, fin, (cx, _cy) = one_hair(res, diameter)
+    x = np.arange(res) + 0.5
+    exact = np.clip(np.minimum(x + 0.5, cx + diameter / 2) - np.maximum(x - 0.5, cx - diameter / 2), 0.0, 1.0)
+    for row in fin:
+        assert np.abs(row - exact).max() < 0.02
+        np.testing.assert_allclose(row.sum(), diameter, rtol=2e-3)
+
+
+def test_hair_thinner_than_a_texel_keeps_fractional_coverage():
+    a, _fin, _ = one_hair(64, 0.1)
     area = np.pi * 0.05 ** 2
-    assert a.max() < 0.5 * area + area and a.max() > 0
     np.testing.assert_allclose(a.sum(dtype=np.float64), area, rtol=1e-5)
-    assert 1 <= (a > 0).sum() <= 9
+    assert 0 < a.max() <= area and 1 <= (a > 0).sum() <= 4
 
 
 def test_outputs_tile_seamlessly():
@@ -204,12 +253,17 @@ def test_short_strand_absent_from_higher_slices():
     assert (a[4:] == 0).all()
 
 
-def test_fin_tiles_and_shows_strands():
+def test_fin_shows_strands_up_to_their_length():
     p = small(shells=4, density=400, tilt=Param.normal(20, 10), azimuth=Param.uniform(-180, 180))
     fin = furgen.generate(p, rng=0).fin
     assert fin.shape == (furgen.fin_height_texels(p), 64, 4)
-    assert fin[0, :, 3].mean() > fin[-1, :, 3].mean() >= 0   # thinner and fewer towards the tips
-    assert fin[..., 3].max() > 0
+    rows = fin[..., 3].mean(axis=1)
+    assert rows[0] > 1.5 * rows[-1] > 0                      # thinner and fewer towards the tips
+    # the slab is one optical depth deep: seen edge-on, about 1 - 1/e of the roots' row is covered
+    assert 0.35 < rows[0] < 0.85
+    half = furgen.generate(p.replace(length=0.5, tilt=0.0), rng=0).fin[..., 3]
+    top = (np.arange(len(half)) + 0.5) / len(half) > 0.5
+    assert (half[top] == 0).all() and (half[~top].mean(axis=1) > 0.1).all()
 
 
 # --- extremes: every output finite and in [0, 1] --------------------------------------------------
@@ -299,17 +353,37 @@ def test_kajiya_kay_exact_at_the_edges(shininess):
     assert spec[3, 3] == 1.0                                                 # rounding past 1 is clamped
 
 
-def test_lut_edges_are_exact():
-    # at |u| = |v| = 1 the closed form must give 0 diffuse, 0 or 1 specular and never NaN
+def test_lut_samples_the_closed_form_at_texel_centres():
+    # texel centres sit at +-(1 - 1/size): the corner texels hold the closed form there, never NaN
     from furgen.lut import anisotropic_lut
     lut = anisotropic_lut(size=8, shininess=10000)
-    assert lut[0, 0, 1] == pytest.approx(0.0, abs=1e-5)      # u = v = -7/8: T.L T.V > 0, lobe closed
-    i = 7  # u = +7/8 (light ahead), v = -7/8 (viewer behind): mirror direction, full highlight
-    assert lut[0, i, 1] == pytest.approx(1.0, abs=1e-5)
+    c = 7 / 8
+    assert np.isfinite(lut).all()
+    _, spec = furgen.kajiya_kay(np.array([-c, c]), np.array([-c, -c]), 10000)
+    assert lut[0, 0, 1] == pytest.approx(spec[0], abs=1e-6) and lut[0, 0, 1] < 1e-6   # T.L T.V > 0: lobe closed
+    assert lut[0, 7, 1] == pytest.approx(spec[1], abs=1e-5) and lut[0, 7, 1] > 0.999   # mirror direction
     with pytest.raises(ValueError, match="size"):
         anisotropic_lut(size=4)
     with pytest.raises(ValueError, match="shininess"):
         anisotropic_lut(shininess=0)
+
+
+@pytest.mark.parametrize("shininess", [4.0, 60.0])
+def test_lut_secondary_highlight_is_shifted_towards_the_root(shininess):
+    # B: the lobe with both angles shifted by SECONDARY_SHIFT, i.e. cos(theta_L + theta_V - 2 shift),
+    # and a broader exponent; its peak sits at theta_L + theta_V = pi + 2 shift, past the primary's
+    from furgen.lut import SECONDARY_SHIFT, anisotropic_lut
+    size = 256
+    lut = anisotropic_lut(size=size, shininess=shininess)
+    c = 2 * (np.arange(size) + 0.5) / size - 1
+    tl, tv = np.meshgrid(np.arccos(c), np.arccos(c))
+    expected = np.clip(-np.cos(tl + tv - 2 * SECONDARY_SHIFT), 0, 1) ** (shininess / 4)
+    np.testing.assert_allclose(lut[..., 2], expected, atol=1e-5)
+    row = size // 2                                          # v = T.V ~ 0: theta_V = pi / 2
+    primary = np.arccos(c[np.argmax(lut[row, :, 1])])
+    secondary = np.arccos(c[np.argmax(lut[row, :, 2])])
+    assert primary == pytest.approx(np.pi / 2, abs=0.02)
+    assert secondary - primary == pytest.approx(2 * SECONDARY_SHIFT, abs=0.02)   # the sign: later, not earlier
 
 
 # --- presets and command line ---------------------------------------------------------------------
@@ -336,11 +410,105 @@ def test_cli_reproduces_byte_identical_images(tmp_path):
 
 
 def test_cli_help_documents_every_parameter_and_rejects_bad_values(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "furgen", "--help"], cwd=ROOT, check=True,
+    import os
+    env = dict(os.environ, COLUMNS="1000")   # one line a parameter: argparse wraps at the terminal width
+    out = subprocess.run([sys.executable, "-m", "furgen", "--help"], cwd=ROOT, check=True, env=env,
                          capture_output=True, text=True).stdout
+    # each option's entry: its line and the indented lines under it, up to the next option
+    entries = {}
+    for block in out.split("\n  --")[1:]:
+        flag = "--" + block.split()[0]
+        entries[flag] = " ".join(block.split())
     for name, spec in furgen.SPECS.items():
-        assert "--" + name.replace("_", "-") in out
-        assert spec.unit.split()[0] in out
+        entry = entries.get("--" + name.replace("_", "-"))
+        assert entry is not None, name
+        assert spec.help in entry and f"[{spec.low:g} to {spec.high:g} {spec.unit}]" in entry, entry
     bad = subprocess.run([sys.executable, "-m", "furgen", "--tilt", "120", "--out", str(tmp_path)],
                          cwd=ROOT, capture_output=True, text=True)
     assert bad.returncode == 2 and "tilt=120" in bad.stderr and "allowed 0 to 90" in bad.stderr
+
+
+# --- which shells a coat draws --------------------------------------------------------------------
+
+@pytest.mark.parametrize("slices", [1, 2, 3, 7, 8, 32, 41, 48, 256])
+def test_draw_order_is_nested_and_spreads_shells(slices):
+    order = furgen.draw_order(slices)
+    assert sorted(order) == list(range(slices))            # every slice once
+    assert order[0] == slices - 1                          # the full height shows at any count
+    heights = (order + 1) / slices
+    for m in range(1, slices + 1):
+        # the largest gap between the first m shells (and the skin) stays within 3x the even spacing
+        # (greedy farthest-point order; 2.9x at worst for these counts, 1x for powers of two)
+        gaps = np.diff(np.concatenate([[0.0], np.sort(heights[:m])]))
+        assert gaps.max() <= 3.0 / m + 1e-9, (m, gaps.max())
+    if slices & (slices - 1) == 0:                         # powers of two: prefixes are evenly spaced
+        for m in (1, 2, 4):
+            if m <= slices:
+                np.testing.assert_allclose(np.sort(heights[:m]), np.arange(1, m + 1) / m)
+
+
+def test_draw_order_rejects_bad_slice_counts():
+    for bad in (0, 257, 2.5, "x"):
+        with pytest.raises(ValueError, match="slices"):
+            furgen.draw_order(bad)
+
+
+@pytest.mark.parametrize("slices", [1, 7, 32, 256])
+def test_shell_weights_are_exact_and_continuous(slices):
+    counts = np.linspace(1.0, slices, 997)
+    drawn = slices
+    previous = None
+    for c in counts:
+        w = furgen.shell_weights(c, drawn, slices)
+        assert w.shape == (drawn,) and np.isfinite(w).all() and (w >= 0).all()
+        np.testing.assert_allclose(w.sum(), slices, rtol=1e-12)   # the coat's optical depth, at every count
+        assert (w[int(np.ceil(c)):] == 0).all()                      # shells past the count are faded out
+        if previous is not None:
+            # a small change of count moves every weight a little: nothing pops
+            step = c - previous[0]
+            assert np.abs(w - previous[1]).max() <= slices * step * 2.0 + 1e-9
+        previous = (c, w)
+    # the shell coming in starts at 0 and ramps up
+    assert furgen.shell_weights(3.0, 4, slices if slices >= 4 else 4)[3] == 0.0
+    with pytest.raises(ValueError, match="count"):
+        furgen.shell_weights(0.0, 4, 8)
+
+
+def test_needed_and_stable_counts():
+    # 0.1 high fur, 1000 px focal length, 5 units away: 20 px of fur, one shell every 2 px
+    assert furgen.needed_shells(0.1, 1.0, 1000.0, 5.0, 2.0, 4, 32) == pytest.approx(10.0)
+    assert furgen.needed_shells(0.1, 1.0, 1000.0, 1e-9, 2.0, 4, 32) == 32        # clamped, never infinite
+    assert furgen.needed_shells(0.1, 1.0, 1000.0, 1e6, 2.0, 4, 32) == 4
+    assert furgen.stable_count([3.2, 9.0, 7.5], 32) == 9 and furgen.stable_count([9.0001], 8) == 8
+    assert furgen.stable_count([0.2], 8) == 1
+    with pytest.raises(ValueError):
+        furgen.stable_count([], 8)
+
+
+# --- one hair direction: the mean lean leaves the textures --------------------------------------------
+
+def test_mean_lean_is_taken_out_of_the_textures_and_reported():
+    p = small(density=800, tilt=30.0, azimuth=-90.0, length=1.0, max_height=0.2, thickness_base=0.02, thickness_tip=0.02)
+    tex = furgen.generate(p, rng=4)
+    np.testing.assert_allclose(tex.lean, [0.0, -np.tan(np.radians(30))], atol=1e-12)
+    tips = tex.strands.center(np.array([1.0]))[:, 0]
+    lateral = tips[:, :2] - tex.strands.root
+    np.testing.assert_allclose(lateral.mean(axis=0), 0.0, atol=1e-12)       # straight up on average
+    # the spread stays: tilts drawn from a distribution still lean each hair its own way
+    q = p.replace(tilt=Param.normal(30, 8), azimuth=Param.normal(-90, 25))
+    s = furgen.generate(q, rng=4).strands
+    spread = s.center(np.array([1.0]))[:, 0, :2] - s.root
+    assert np.abs(spread.mean(axis=0)).max() < 1e-9 and spread.std(axis=0).min() > 0.01
+    # a higher slice repeats the lowest where the hairs were: stacked slices draw straight hairs
+    a = tex.shells[..., 3]                   # slices at 0.05 and 0.15; the hairs reach 0.173
+    assert np.abs(a[0] - a[2]).mean() < 0.05 * np.abs(a[0] - np.roll(a[0], 3, axis=0)).mean()
+
+
+def test_mean_lean_stays_finite_for_hairs_lying_flat():
+    s = furgen.place_strands(small(tilt=90.0), rng=0)
+    assert np.isfinite(s.shear).all() and (s.shear == 0).all()
+    # one steep hair among flat ones: capped at tan 80 degrees, not tan 89.9
+    from furgen.strands import MAX_LEAN
+    np.testing.assert_allclose(furgen.mean_lean(np.ones(3), np.radians([89.9, 90, 90]), np.zeros(3)), [MAX_LEAN, 0.0])
+    np.testing.assert_allclose(furgen.mean_lean(np.ones(2), np.radians([20, 40]), np.radians([90, 90])),
+                               [0.0, (np.sin(np.radians(20)) + np.sin(np.radians(40))) / (np.cos(np.radians(20)) + np.cos(np.radians(40)))], atol=1e-12)

@@ -1,21 +1,24 @@
-"""Shells and fins as live geometry: shape, attributes, per-area control, extremes, hygiene."""
+"""Shells and fins as live geometry: shape, lean, which slice each shell shows, per-area control,
+extremes, stable topology, and datablock hygiene with explicit ownership."""
 
 import math
 
 import numpy as np
 import pytest
 
-from helpers import activate, attribute, datablock_names, evaluated, mesh_object, positions, sphere
+from helpers import RenderCounts, activate, attribute, black_world, datablock_names, evaluated, mesh_object, positions, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
 A = None  # attribute names, bound per test from the installed extension
+F = None  # the installed extension's fur module
 
 
 @pytest.fixture(autouse=True)
 def names(blender):
-    global A
+    global A, F
     A = blender.shaders.attributes
+    F = blender.addon.fur
     return A
 
 
@@ -36,56 +39,99 @@ def add_fur(obj, **kw):
 
 
 def coat(obj):
-    import bpy
-    return bpy.data.objects[f"{obj.name} Fur"]
+    return F.coat_of(obj)
 
 
-def shells_of(me):
-    kind_pt = attribute(me, A.SHELL_COUNT) > 0
-    return kind_pt
+def surface_frame(obj):
+    base = evaluated(obj)
+    n = np.empty(len(base.vertices) * 3, np.float32)
+    base.vertex_normals.foreach_get("vector", n)
+    return positions(base).copy(), n.reshape(-1, 3).copy(), base
 
 
-def test_shells_sit_at_exact_heights_along_normals():
+def test_shells_sit_at_slice_heights_leaning_along_the_hair():
     no_camera()
     s = sphere(12, 6)
-    assert add_fur(s, shells=8, auto_shells=False, height=0.1) == {"FINISHED"}
+    assert add_fur(s, preset="bear", shells=8, auto_shells=False, height=0.1) == {"FINISHED"}
     fur = coat(s)
     me = evaluated(fur)
-    base = evaluated(s)
+    p0, n, base = surface_frame(s)
     V = len(base.vertices)
-    n = np.empty(V * 3, np.float32)
-    base.vertex_normals.foreach_get("vector", n)
-    n = n.reshape(-1, 3)
-    p0 = positions(base)
-    is_shell = shells_of(me)
-    shell_pos = positions(me)[is_shell].reshape(8, V, 3)
-    k = attribute(me, A.SHELL)[is_shell].reshape(8, V)
-    assert (k == np.arange(8)[:, None]).all()
-    for i in range(8):
-        np.testing.assert_allclose(shell_pos[i], p0 + n * 0.1 * (i + 1) / 8, atol=2e-6)
-    h = attribute(me, A.HEIGHT)[is_shell].reshape(8, V)
-    np.testing.assert_array_equal(h[:, 0], (np.arange(8) + 1) / np.float32(8))
+    weight = attribute(me, A.WEIGHT)
+    h = attribute(me, A.HEIGHT)
     kind = attribute(me, A.KIND)
-    # documented counts: S copies of the skin and, without a camera, a quad on every edge; fins share
-    # their vertices as the skin does, so they add each skin vertex and its lifted copy
+    is_shell = weight > 0
+    assert is_shell.sum() == 8 * V
+    heights = h[is_shell].reshape(8, V)
+    assert (heights == heights[:, :1]).all()
+    np.testing.assert_array_equal(np.sort(heights[:, 0]), (np.arange(8) + 1) / np.float32(8))
+    np.testing.assert_allclose(weight[is_shell], 1.0)            # 8 shells for 8 slices: each its own
+    # the hair's mean lean shears the shells: shell at height h is lifted by h * Height * (n + lean * d)
+    tangent = attribute(me, A.TANGENT)[is_shell].reshape(8, V, 3)[0]
+    lean = fur.pelt.lean
+    assert 0.3 < lean < 0.45                                   # the bear's ~20 degree mean tilt
+    along_n = (tangent * n).sum(1, keepdims=True)
+    sideways = (tangent - n * along_n) / along_n            # lean * direction (direction of length <= 1)
+    reach = np.linalg.norm(sideways, axis=1)
+    assert reach.max() <= lean * (1 + 1e-4)
+    assert np.median(reach) == pytest.approx(lean, rel=1e-3)   # full strength away from the poles
+    shell_pos = positions(me)[is_shell].reshape(8, V, 3)
+    for i in range(8):
+        np.testing.assert_allclose(shell_pos[i], p0 + 0.1 * heights[i, 0] * (n + sideways), atol=2e-5)
+    # documented counts: S copies of the skin and, by default, a quad on every edge (fins share their
+    # vertices as the skin does: each skin vertex and its lifted copy)
     assert len(me.vertices) == 8 * V + 2 * V
     assert (kind == A.KIND_SHELL).sum() == 8 * len(base.polygons)
     assert (kind == A.KIND_FIN).sum() == len(base.edges)
     for name in (A.TANGENT, A.BASE_NORMAL, A.UV, A.DENSITY):
         assert name in me.attributes
-    # each shell wears the material of the image holding its slice (four slices an image), fins the fin's
+    assert not any(name in me.attributes for name in (A.LIFT, "pelt_base_pos", "pelt_fin", "pelt_comb_corner", "pelt_comb_strength"))
+
+
+def _slices_and_materials(me, fur):
+    """For each drawn shell: its slice (from its height) and the material names its faces wear."""
+    slices = fur.pelt.baked_slices
+    kind = attribute(me, A.KIND)
+    h_point = attribute(me, A.HEIGHT)
+    loops = np.empty(len(me.loops), np.int32)
+    me.loops.foreach_get("vertex_index", loops)
+    starts = np.empty(len(me.polygons), np.int32)
+    me.polygons.foreach_get("loop_start", starts)
+    face_h = h_point[loops[starts]]
     index = np.empty(len(me.polygons), np.int32)
     me.polygons.foreach_get("material_index", index)
-    material = np.array([m.name if m else "" for m in me.materials])[index]
-    F = len(base.polygons)
-    shell_faces = np.flatnonzero(kind == A.KIND_SHELL)
-    fin_faces = np.flatnonzero(kind == A.KIND_FIN)
-    shell_of_face = (shell_faces - shell_faces[0]) // F if shell_faces[0] > fin_faces.max() else shell_faces // F
-    for k in range(8):
-        names = set(material[shell_faces[shell_of_face == k]])
-        assert names == {f"Pelt {fur.name} Shells {k // 4}"}, (k, names)
-    assert set(material[fin_faces]) == {f"Pelt {fur.name} Fin"}
-    assert not any(name.startswith("pelt_v") or name == "pelt_length" for name in me.attributes.keys())
+    names = np.array([m.name if m else "" for m in me.materials])[index]
+    shell = kind == A.KIND_SHELL
+    out = {}
+    for hv in np.unique(face_h[shell]):
+        j = int(round(hv * slices)) - 1
+        out[j] = set(names[shell & (face_h == hv)])
+    return out, set(names[kind == A.KIND_FIN])
+
+
+@pytest.mark.parametrize("slices,shells", [(3, 3), (7, 7), (44, 44), (8, 3), (16, 7), (48, 41)])
+def test_each_shell_shows_its_own_slice(blender, slices, shells):
+    # Shells sit at slice heights: shell at (j + 1) / slices shows slice j, in the image holding it.
+    # With fewer shells than slices the coat draws the first `shells` of the nested drawing order, each
+    # standing for slices / shells slices.
+    no_camera()
+    s = sphere(8, 4)
+    add_fur(s, shells=slices, auto_shells=False)
+    fur = coat(s)
+    fur.pelt.render_shells = fur.pelt.viewport_shells = shells
+    me = evaluated(fur)
+    drawn, fin_names = _slices_and_materials(me, fur)
+    assert sorted(drawn) == sorted(blender.furgen.draw_order(slices)[:shells].tolist())
+    for j, mats in drawn.items():
+        assert len(mats) == 1 and fur.pelt.shell_materials[j // 4].material.name in mats, (j, mats)
+    assert fin_names == {fur.pelt.fin_material.name}
+    # each stands for the slices from above the next lower shell up to its own (furgen.shell_weights)
+    expected = dict(zip(blender.furgen.draw_order(slices)[:shells], blender.furgen.shell_weights(shells, shells, slices)))
+    weight, height = attribute(me, A.WEIGHT), attribute(me, A.HEIGHT)
+    for j in drawn:
+        on_shell = (weight > 0) & np.isclose(height, (j + 1) / slices)
+        np.testing.assert_allclose(weight[on_shell], expected[j], rtol=1e-5)
+    assert weight[weight > 0].sum() == pytest.approx(slices * len(s.data.vertices), rel=1e-5)
 
 
 def test_fins_stand_on_edges_with_uvs_along_them():
@@ -111,6 +157,9 @@ def test_fins_stand_on_edges_with_uvs_along_them():
     span = np.ptp(uv[corners, 0], axis=1)
     tile = coat(s).pelt.tile_size
     np.testing.assert_allclose(span, np.linalg.norm(bottom[:, 0] - bottom[:, 1], axis=1) / tile, rtol=1e-4)
+    # fin tops are lifted exactly as the top shell is: the same lean
+    top = pos[loops[corners]][np.isclose(v, 1)]
+    assert np.linalg.norm(top, axis=1).min() > 1.0 + 0.15
 
 
 def test_follows_deformation_without_handlers():
@@ -135,7 +184,6 @@ def test_follows_deformation_without_handlers():
     bpy.context.scene.frame_set(10)
     b = positions(evaluated(coat(s)))
     assert np.linalg.norm(b, axis=1).max() > 1.4 and np.linalg.norm(a, axis=1).max() < 1.2
-    # the coat follows an object transform too: it is parented to its surface
     s.location = (3, 0, 0)
     bpy.context.view_layer.update()
     assert coat(s).matrix_world.translation.x == pytest.approx(3)
@@ -157,11 +205,32 @@ def test_zero_mask_makes_no_geometry(control):
         fur.pelt.length_map = "grow"
     me = evaluated(fur)
     assert 0 < len(me.vertices) < 0.7 * full
-    # no geometry at all below the equator: no face of the coat lies wholly where nothing grows
     pos = positions(me)
-    assert pos[:, 2].min() > -0.25
+    assert pos[:, 2].min() > -0.25   # no face of the coat lies wholly where nothing grows
     fur.pelt.density_mask = fur.pelt.length_map = "missing attribute"
     assert len(evaluated(fur).vertices) == full   # a name that does not exist means "grow everywhere"
+
+
+def test_length_map_scales_the_height():
+    no_camera()
+    s = sphere(16, 8)
+    group = s.vertex_groups.new(name="len")
+    weights = {}
+    for v in s.data.vertices:
+        w = [1.0, 0.5, 0.25, 0.75][v.index % 4]
+        group.add([v.index], w, "REPLACE")
+        weights[v.index] = w
+    add_fur(s, shells=4, auto_shells=False, fins=False, height=0.2)
+    fur = coat(s)
+    fur.pelt.length_map = "len"
+    p0, n, base = surface_frame(s)
+    me = evaluated(fur)
+    V = len(base.vertices)
+    h = attribute(me, A.HEIGHT)
+    top = positions(me)[h == 1.0].reshape(V, 3)
+    lift = np.linalg.norm(top - p0, axis=1)
+    expected = 0.2 * np.array([weights[i] for i in range(V)])   # velvet has no lean: straight up
+    np.testing.assert_allclose(lift, expected, rtol=1e-4, atol=1e-6)
 
 
 def test_uvs_carry_over_scaled_to_tiles():
@@ -177,53 +246,175 @@ def test_uvs_carry_over_scaled_to_tiles():
     assert fur.pelt.uv_scale > 1.0
 
 
-def test_auto_shell_count_follows_camera_distance():
+def aim_camera(cam, distance):
+    cam.location = (0, -distance, 0)
+    cam.rotation_euler = (math.pi / 2, 0, 0)
+
+
+def test_auto_shell_count_follows_camera_distance(blender):
     import bpy
     s = sphere(16, 8)
     cam = bpy.context.scene.camera
-    add_fur(s, auto_shells=True, height=0.1)
+    add_fur(s, auto_shells=True, height=0.1, shells=48)
     fur = coat(s)
+    fur.pelt.stable_mode = "OFF"
     fur.pelt.min_shells, fur.pelt.max_shells = 2, 48
     drv = fur.animation_data.drivers[0].driver
     assert drv.is_simple_expression and drv.is_valid
-
-    def count(distance):
-        cam.location = (0, -distance, 0)
-        cam.rotation_euler = (math.pi / 2, 0, 0)
-        me = evaluated(fur)
-        return int(attribute(me, A.SHELL_COUNT).max())
-
-    near, far, very_far = count(1.6), count(8), count(400)
-    assert near > far > very_far and very_far == 2 and near <= 48
-    # about one shell per pixel of projected fur height
     scene = bpy.context.scene
     focal = cam.data.lens / cam.data.sensor_width * scene.render.resolution_x * scene.render.resolution_percentage / 100
-    assert far == math.ceil(0.1 * focal / (8 - 1.0 - 1e-6)) or abs(far - 0.1 * focal / 7) <= 1
+
+    def count(distance):
+        aim_camera(cam, distance)
+        me = evaluated(fur)
+        w = attribute(me, A.WEIGHT)
+        return w[w > 0].sum() / len(s.data.vertices) / 48, len(np.unique(attribute(me, A.HEIGHT)[w > 0]))
+
+    for distance in (1.6, 8.0, 400.0):
+        wanted = float(blender.furgen.needed_shells(0.1, 1.0, focal, distance - 1.0, 1.0, 2, 48))
+        optical, drawn = count(distance)
+        assert drawn == math.ceil(wanted - 1e-4)          # whole shells plus the one coming in
+        assert optical == pytest.approx(1.0, rel=1e-4)    # the weights always add up to every slice
+    assert count(400.0)[1] == 2 and count(1.6)[1] == 48
 
 
-def test_fins_only_near_silhouette_with_a_camera():
+def test_silhouette_fins_only_where_the_fin_material_shows_them():
     import bpy
     s = sphere(24, 12)
     cam = bpy.context.scene.camera
-    cam.location = (0, -6, 0)
-    cam.rotation_euler = (math.pi / 2, 0, 0)
+    aim_camera(cam, 6)
     add_fur(s, shells=2, auto_shells=False)
     fur = coat(s)
+    edges = len(s.data.edges)
+    assert (attribute(evaluated(fur), A.KIND) == A.KIND_FIN).sum() == edges   # the default: every edge
+    fur.pelt.silhouette_fins = True
+    fur.pelt.stable_mode = "OFF"
     me = evaluated(fur)
     fins = (attribute(me, A.KIND) == A.KIND_FIN).sum()
-    edges = len(s.data.edges)
     assert 0 < fins < 0.6 * edges
-    # fins stand where the skin turns edge-on: base normals of fin vertices are near perpendicular to the view
-    on_fin = attribute(me, A.SHELL_COUNT) == 0
-    assert 0 < on_fin.sum() <= 4 * fins and set(np.unique(attribute(me, A.HEIGHT)[on_fin])) == {0.0, 1.0}
+    on_fin = attribute(me, A.WEIGHT) == 0
     view = positions(me)[on_fin] - np.array(cam.location)
     view /= np.linalg.norm(view, axis=1, keepdims=True)
     facing = np.abs((attribute(me, A.BASE_NORMAL)[on_fin] * view).sum(1))
-    assert np.quantile(facing, 0.9) < 0.5   # edge-on to the camera, within the margin
-    fur.pelt.silhouette_fins = False
+    limit = math.sin(fur.pelt.fin_fade_angle) + 0.05
+    assert np.quantile(facing, 0.5) < limit   # edge-on to the camera, where the fin material shows them
+    # a wider fade keeps more fins (the selection follows the material's fade)
+    fur.pelt.fin_fade_angle = math.radians(50)
+    assert (attribute(evaluated(fur), A.KIND) == A.KIND_FIN).sum() > fins
+    fur.pelt.stable_mode = "ALWAYS"            # stable topology keeps every edge
     assert (attribute(evaluated(fur), A.KIND) == A.KIND_FIN).sum() == edges
     fur.pelt.fins = False
     assert (attribute(evaluated(fur), A.KIND) == A.KIND_FIN).sum() == 0
+
+
+def _fly(cam, frames, near, far):
+    """Keyframe the camera from ``far`` to ``near`` units over ``frames`` frames."""
+    for frame, d in ((1, far), (frames, near)):
+        aim_camera(cam, d)
+        cam.keyframe_insert("location", frame=frame)
+
+
+def _adaptive_counts(scene, fur, frames):
+    """The per-frame Auto count (whole shells drawn) of the adaptive coat, frame by frame."""
+    mode = fur.pelt.stable_mode
+    fur.pelt.stable_mode = "OFF"
+    out = []
+    for f in frames:
+        scene.frame_set(f)
+        w = attribute(evaluated(fur), A.WEIGHT)
+        out.append(len(np.unique(attribute(evaluated(fur), A.HEIGHT)[w > 0])))
+    fur.pelt.stable_mode = mode
+    return out
+
+
+def test_stable_topology_over_a_camera_move_in_renders():
+    import bpy
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 48
+    s = sphere(16, 8)
+    cam = scene.camera
+    _fly(cam, 48, near=3.0, far=20.0)
+    add_fur(s, shells=32, auto_shells=True)
+    fur = coat(s)
+    assert fur.pelt.stable_mode == "RENDERS"
+    per_frame = _adaptive_counts(scene, fur, range(1, 49))
+    assert per_frame[0] < per_frame[-1]                      # the adaptive coat changes every few frames
+    assert fur.pelt.stable_shells == max(per_frame)          # the stable count is the shot's maximum, not a fixed 32
+    with RenderCounts(fur.name) as rc:
+        counts = {rc.render(scene, f)[fur.name] for f in range(1, 49, 6)}
+    assert len(counts) == 1                                  # renders: one vertex count all shot long
+    V, E = len(s.data.vertices), len(s.data.edges)
+    assert counts == {max(per_frame) * V + 2 * V}
+    # the viewport still adapts (Renders mode) ...
+    scene.frame_set(1)
+    near_far = {len(evaluated(fur).vertices)}
+    scene.frame_set(48)
+    near_far.add(len(evaluated(fur).vertices))
+    assert len(near_far) == 2
+    # ... and Always mode fixes it there too
+    fur.pelt.stable_mode = "ALWAYS"
+    always = set()
+    for f in (1, 20, 48):
+        scene.frame_set(f)
+        always.add(len(evaluated(fur).vertices))
+    assert always == counts
+
+
+def test_stable_count_follows_shot_changes():
+    import bpy
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 20
+    s = sphere(16, 8)
+    cam = scene.camera
+    _fly(cam, 20, near=6.0, far=20.0)
+    add_fur(s, shells=32, auto_shells=True)
+    fur = coat(s)
+    first = fur.pelt.stable_shells
+    # the shot gets longer and its camera closer: stale until the next render or save re-measures it
+    aim_camera(cam, 2.5)
+    cam.keyframe_insert("location", frame=30)
+    scene.frame_end = 30
+    bpy.context.view_layer.update()
+    assert F.shot_is_stale(scene, fur)
+    with RenderCounts(fur.name) as rc:
+        rc.render(scene, 1)
+    assert fur.pelt.stable_shells > first and not F.shot_is_stale(scene, fur)
+    assert fur.pelt.stable_shells == max(_adaptive_counts(scene, fur, range(1, 31)))
+    # a user-given range counts only its frames
+    fur.pelt.shot_start, fur.pelt.shot_end = 1, 10
+    assert fur.pelt.stable_shells == max(_adaptive_counts(scene, fur, range(1, 11)))
+    assert bpy.ops.pelt.update_shot() == {"FINISHED"}
+
+
+def test_stable_topology_under_an_armature():
+    import bpy
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 48
+    s = sphere(16, 8)
+    arm = bpy.data.objects.new("Rig", bpy.data.armatures.new("Rig"))
+    scene.collection.objects.link(arm)
+    bpy.context.view_layer.objects.active = arm
+    bpy.ops.object.mode_set(mode="EDIT")
+    bone = arm.data.edit_bones.new("b")
+    bone.head, bone.tail = (0, 0, -1), (0, 0, 1)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    g = s.vertex_groups.new(name="b")
+    g.add(list(range(len(s.data.vertices))), 1.0, "REPLACE")
+    s.modifiers.new("Arm", "ARMATURE").object = arm
+    pb = arm.pose.bones["b"]
+    for frame, z in ((1, 0.0), (48, 2.0)):
+        pb.location = (0, 0, z)          # the surface walks towards the camera: more shells wanted
+        pb.keyframe_insert("location", frame=frame)
+    aim_camera(scene.camera, 8)
+    scene.camera.rotation_euler = (math.pi / 2, 0, 0)
+    scene.camera.location = (0, -3, 3)
+    add_fur(s, shells=32, auto_shells=True)
+    fur = coat(s)
+    per_frame = _adaptive_counts(scene, fur, range(1, 49))
+    assert len(set(per_frame)) > 1
+    with RenderCounts(fur.name) as rc:
+        counts = {rc.render(scene, f)[fur.name] for f in range(1, 49, 8)}
+    assert len(counts) == 1
 
 
 def _weird_meshes():
@@ -238,7 +429,8 @@ def _weird_meshes():
 
 
 @pytest.mark.parametrize("case", list(_weird_meshes()) + ["flipped normals", "negative scale", "scale 1e-3",
-                                                          "scale 1e3", "height 0", "1 shell", "256 shells"])
+                                                          "scale 1e3", "height 0", "1 shell", "256 shells",
+                                                          "no UVs", "degenerate UVs"])
 def test_extremes_give_finite_geometry(case):
     import bpy
     no_camera()
@@ -247,7 +439,7 @@ def test_extremes_give_finite_geometry(case):
         obj = mesh_object("Weird", verts, faces, edges)
     else:
         obj = sphere(8, 4, name="Weird")
-    kw = dict(shells=4, auto_shells=False, height=0.1)
+    kw = dict(shells=4, auto_shells=False, height=0.1, preset="bear")
     if case == "flipped normals":
         obj.data.flip_normals()
     elif case == "negative scale":
@@ -261,7 +453,11 @@ def test_extremes_give_finite_geometry(case):
     elif case == "1 shell":
         kw["shells"] = 1
     elif case == "256 shells":
-        kw["shells"] = 256
+        kw.update(shells=256, preset="velvet")
+    elif case == "no UVs":
+        obj.data.uv_layers.remove(obj.data.uv_layers[0])
+    elif case == "degenerate UVs":
+        obj.data.uv_layers[0].data.foreach_set("uv", np.zeros(len(obj.data.loops) * 2, np.float32))
     bpy.context.view_layer.update()
     result = add_fur(obj, **kw)
     assert result == {"FINISHED"}
@@ -270,13 +466,19 @@ def test_extremes_give_finite_geometry(case):
     me = evaluated(coat(obj))
     pos = positions(me)
     assert len(pos) > 0 and np.isfinite(pos).all()
-    for name in (A.HEIGHT, A.TANGENT, A.BASE_NORMAL, A.UV):
+    for name in (A.HEIGHT, A.TANGENT, A.BASE_NORMAL, A.UV, A.WEIGHT):
         assert np.isfinite(attribute(me, name)).all(), name
+    skin = positions(evaluated(obj))
+    reach = np.linalg.norm(pos[:, None, :] - skin[None, :, :], axis=2).min(axis=1) if len(skin) < 200 else None
+    if reach is not None and case != "scale 1e3" and case != "scale 1e-3":
+        # nothing flies off: every vertex within the fur height (and its lean) of the skin
+        assert reach.max() <= 0.1 * (1 + 5.7) + 1e-5
     if case in ("1 shell", "256 shells"):
-        assert int(attribute(me, A.SHELL_COUNT).max()) == kw["shells"]
+        w = attribute(me, A.WEIGHT)
+        assert len(np.unique(attribute(me, A.HEIGHT)[w > 0])) == kw["shells"]
     if case == "height 0":
-        shell = attribute(me, A.SHELL_COUNT) > 0
-        np.testing.assert_allclose(pos[shell].reshape(3, -1, 3), np.broadcast_to(positions(evaluated(obj)), (3, len(obj.data.vertices), 3)), atol=1e-7)
+        shell = attribute(me, A.WEIGHT) > 0
+        np.testing.assert_allclose(pos[shell].reshape(3, -1, 3), np.broadcast_to(skin, (3, len(skin), 3)), atol=1e-7)
     if case == "loose vertices and edges":
         assert (attribute(me, A.KIND) == A.KIND_SHELL).sum() == 4 and len(pos) == 4 * 4 + 2 * 4
 
@@ -306,6 +508,11 @@ def test_oversized_coat_refused_with_estimate():
     assert datablock_names() == before
 
 
+def pelt_datablocks():
+    names = datablock_names()
+    return {k: [n for n in names[k] if n.startswith("Pelt")] for k in ("materials", "images", "node_groups")}
+
+
 def test_rerun_updates_and_remove_leaves_no_orphans():
     import bpy
     before = datablock_names()
@@ -317,8 +524,6 @@ def test_rerun_updates_and_remove_leaves_no_orphans():
     again = datablock_names()
     assert not any(".00" in n for names in again.values() for n in names)
     assert "Bunny Fur" in again["objects"]
-    made = {n for k in ("materials", "images", "node_groups") for n in again[k]} - {n for k in ("materials", "images", "node_groups") for n in before[k]}
-    assert all("Bunny Fur" in n or n in ("Pelt Coat", "Pelt Fur Shading") for n in made), made
     assert len([n for n in again["materials"] if "Shells" in n]) == 3   # 12 slices, four to an image
     assert len(again["materials"]) == len(first["materials"]) + 1   # 8 -> 12 slices: one more image
     activate(coat(s))
@@ -328,46 +533,97 @@ def test_rerun_updates_and_remove_leaves_no_orphans():
         assert set(after[kind]) == set(before[kind]) | ({"Sphere"} if kind == "meshes" else set()), kind
 
 
+@pytest.mark.parametrize("sizes", [(12, 4), (44, 8), (8, 44)])
+def test_resizing_a_coat_leaves_no_stale_images(sizes):
+    # shrinking drops the images the smaller bake no longer needs; more than 40 slices (two-digit image
+    # numbers) included
+    import bpy
+    s = sphere(8, 4)
+    add_fur(s, shells=sizes[0], auto_shells=False)
+    fur = coat(s)
+    fur.pelt.slices = sizes[1]
+    activate(fur)
+    assert bpy.ops.pelt.rebuild() == {"FINISHED"}
+    groups = -(-sizes[1] // 4)
+    assert len(fur.pelt.shell_images) == groups and len(fur.pelt.shell_materials) == groups
+    owned = set(F.owned(fur))
+    assert len([im for im in bpy.data.images if im.name.startswith("Pelt")]) == groups + 3   # + fin, colour, LUT
+    assert all(im in owned for im in bpy.data.images if im.name.startswith("Pelt"))
+    assert all(m in owned for m in bpy.data.materials if m.name.startswith("Pelt"))
+    assert len(evaluated(fur).vertices) > 0
+
+
 def test_identical_coats_share_and_part_when_one_changes():
     import bpy
     a, b, c = (sphere(8, 4, name=n) for n in "ABC")
     for obj in (a, b):
         add_fur(obj, shells=4, auto_shells=False)
     fa, fb = coat(a), coat(b)
-    assert fb["pelt_materials"] == fa["pelt_materials"] and fb.modifiers["Pelt"].node_group == fa.modifiers["Pelt"].node_group
-    assert not any(n.startswith("Pelt B Fur") for n in datablock_names()["images"] + datablock_names()["materials"])
-    assert len(evaluated(fb).materials) == len(evaluated(fa).materials)
-    # a change to one of them gives it its own materials, named after it; the other keeps its look
+    assert F.materials_of(fb) == F.materials_of(fa) and fb.pelt.wrapper == fa.pelt.wrapper
+    assert len(pelt_datablocks()["images"]) == 4                       # one set for both
+    # a colour change stays on that coat (its materials read the look from the object): all else shared
+    before = datablock_names()
     fb.pelt.root_color = (1.0, 0.0, 0.0)
-    assert all(n.startswith("Pelt B Fur") for n in fb["pelt_materials"])
-    shading = bpy.data.materials[fa["pelt_materials"][0]].node_tree.nodes["Pelt Fur Shading"]
-    assert tuple(shading.inputs["Root Color"].default_value)[:3] != (1.0, 0.0, 0.0)
-    # removing the owner of shared datablocks hands them to the coat still using them
+    assert F.materials_of(fb) == F.materials_of(fa) and datablock_names() == before
+    assert tuple(fb["pelt_root_color"]) == (1.0, 0.0, 0.0) and tuple(fa["pelt_root_color"]) != (1.0, 0.0, 0.0)
+    # shininess: its own lookup texture and lights, still the same slices
+    fb.pelt.shininess = 300.0
+    assert fb.pelt.lut != fa.pelt.lut and fb.pelt.lights != fa.pelt.lights and F.textures_of(fb) == F.textures_of(fa)
+    assert all(m.node_tree.nodes["Pelt Lights"].node_tree == fb.pelt.lights for m in F.materials_of(fb))
+    # a third identical coat shares with the first; re-running Add Fur on it makes nothing new
     add_fur(c, shells=4, auto_shells=False)
     fc = coat(c)
-    assert fc["pelt_materials"] == fa["pelt_materials"]
+    assert F.materials_of(fc) == F.materials_of(fa)
     before = datablock_names()
-    add_fur(c, shells=4, auto_shells=False)   # re-running on a sharing coat keeps sharing, makes nothing
-    assert coat(c)["pelt_materials"] == fa["pelt_materials"] and datablock_names() == before
+    add_fur(c, shells=4, auto_shells=False)
+    assert F.materials_of(coat(c)) == F.materials_of(fa) and datablock_names() == before
+    # removing the coat the datablocks are named after hands them to the coat still using them
     activate(fa)
     bpy.ops.pelt.remove_fur()
-    names = datablock_names()
-    assert not any("A Fur" in n for k in ("images", "materials", "node_groups") for n in names[k])
-    assert all(n.startswith("Pelt C Fur") for n in fc["pelt_materials"]) and "Pelt C Fur" in names["node_groups"]
-    assert len(evaluated(fc).vertices) > 0 and all(m is None or m.name.startswith("Pelt C Fur") for m in evaluated(fc).materials)
+    assert all(x.name for x in F.owned(fc)) and len(evaluated(fc).vertices) > 0
+    assert all(m is not None and m.original in F.materials_of(fc) for m in evaluated(fc).materials)
+    assert not any(n.startswith("Pelt A Fur") for names in pelt_datablocks().values() for n in names)
     for obj in (fb, fc):
         activate(obj)
         bpy.ops.pelt.remove_fur()
-    left = datablock_names()
-    assert not any(n.startswith("Pelt ") for k in ("images", "materials", "node_groups") for n in left[k])
+    assert not any(pelt_datablocks().values())
+
+
+@pytest.mark.parametrize("names", [("A", "A Fur Hat"), ("X" * 40, "X" * 40 + "Y" * 20)])
+def test_sharing_never_depends_on_names(names, blender):
+    # "A" and "A Fur Hat": the old hand-over renamed by string replacement and lost live material edits;
+    # names over 63 bytes are cut by Blender 4.5, which broke any name-based lookup
+    import bpy
+    first, second = (sphere(8, 4, name=n) for n in names)
+    for obj in (first, second):
+        add_fur(obj, shells=4, auto_shells=False)
+    f1, f2 = coat(first), coat(second)
+    assert F.materials_of(f1) == F.materials_of(f2)
+    f1.name = "Renamed"                 # names are for people
+    f2.pelt.shininess = 250.0           # its own lookup texture, lights and materials now
+    assert f2.pelt.lut != f1.pelt.lut and not set(F.materials_of(f2)) & set(F.materials_of(f1))
+    assert all(m.node_tree.nodes["Pelt Lights"].node_tree == f2.pelt.lights for m in F.materials_of(f2))
+    activate(f1)
+    assert bpy.ops.pelt.remove_fur() == {"FINISHED"}
+    f2.pelt.shininess = 40.0            # live edits still reach the survivor's lookup texture
+    lut = np.empty(len(f2.pelt.lut.pixels), np.float32)
+    f2.pelt.lut.pixels.foreach_get(lut)
+    expected = blender.furgen.anisotropic_lut(size=f2.pelt.lut.size[0], shininess=40.0)
+    np.testing.assert_allclose(lut.reshape(expected.shape), expected, atol=1e-6)
+    assert len(evaluated(f2).vertices) > 0 and all(x is not None for x in F.owned(f2))
+    activate(f2)
+    bpy.ops.pelt.bake_to_mesh()
+    assert len(f2.data.materials) == 2 and all(m.users for m in f2.data.materials)
 
 
 def test_bake_to_mesh_keeps_uvs_attributes_and_materials():
     import bpy
     no_camera()
     s = sphere(12, 6)
+    t = sphere(12, 6, name="Other")
     add_fur(s, shells=4, auto_shells=False)
-    fur = coat(s)
+    add_fur(t, shells=4, auto_shells=False)   # shares everything with the first
+    fur, other = coat(s), coat(t)
     live = evaluated(fur)
     n, mats = len(live.vertices), [m.name if m else None for m in live.materials]
     activate(fur)
@@ -377,32 +633,56 @@ def test_bake_to_mesh_keeps_uvs_attributes_and_materials():
     assert A.UV in fur.data.uv_layers and A.HEIGHT in fur.data.attributes
     s.scale = (2, 2, 2)   # no longer live
     assert len(evaluated(fur).vertices) == n
+    # the other coat keeps working, and its edits leave the baked mesh's look alone
+    other.pelt.root_color = (1.0, 0.0, 0.0)
+    other.pelt.shininess = 300.0
+    assert tuple(fur["pelt_root_color"]) != (1.0, 0.0, 0.0) and fur.pelt.lut != other.pelt.lut
+    assert len(evaluated(other).vertices) > 0
+
+
+RENDER_WITHOUT_PELT = """
+import os, sys, tempfile
+os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp()   # a user folder where Pelt was never installed
+import bpy, numpy as np
+bpy.ops.wm.open_mainfile(filepath=sys.argv[1], load_ui=False)
+assert not any(name.endswith("pelt") for name in bpy.context.preferences.addons.keys())
+assert not hasattr(bpy.types, "PELT_OT_add_fur")
+bpy.context.scene.render.filepath = sys.argv[2]
+bpy.ops.render.render(write_still=True)
+"""
 
 
 @pytest.mark.render
 def test_coat_renders_the_same_without_pelt_installed(tmp_path):
-    import addon_utils
+    # a scene where the fur plainly shows: a furry sphere against a dark background, nothing in front
+    import subprocess
+    import sys
     import bpy
-    from conftest import EXTENSION_MODULE
     from helpers import render_image
-    s = sphere(12, 6)
-    add_fur(s, shells=6, auto_shells=True)
-    fur_name = coat(s).name
-    ref = positions(evaluated(coat(s))).copy()
-    image = render_image(bpy.context.scene, size=48, samples=2)
+    scene = bpy.context.scene
+    for o in list(bpy.data.objects):
+        if o.type == "MESH":
+            bpy.data.objects.remove(o)
+    s = sphere(24, 12)
+    aim_camera(scene.camera, 5)
+    black_world(scene)
+    add_fur(s, preset="shaggy", shells=8, auto_shells=True, height=0.4)
+    fur = coat(s)
+    scene.render.film_transparent = True
+    fur.hide_render = True
+    bare = render_image(scene, size=48, samples=2)
+    fur.hide_render = False
+    image = render_image(scene, size=48, samples=2)
+    # the fur plainly shows: a fringe of at least 40 pixels' worth of coverage beyond the bare sphere
+    outside = bare[..., 3] < 0.5
+    assert (image[..., 3] - bare[..., 3])[outside].sum() > 40
     path = str(tmp_path / "fur.blend")
     bpy.ops.wm.save_as_mainfile(filepath=path)
-    addon_utils.disable(EXTENSION_MODULE, default_set=True)
-    try:
-        bpy.ops.wm.open_mainfile(filepath=path, load_ui=False, use_scripts=False)
-        fur = bpy.data.objects[fur_name]
-        assert not hasattr(bpy.types, "PELT_OT_add_fur")
-        np.testing.assert_array_equal(positions(evaluated(fur)), ref)
-        assert all(d.driver.is_simple_expression for d in fur.animation_data.drivers)
-        for im in bpy.data.images:
-            if im.name.startswith("Pelt "):
-                assert im.packed_file is not None, im.name
-        again = render_image(bpy.context.scene, size=48, samples=2)
-        assert np.abs(again - image).mean() < 0.01
-    finally:
-        addon_utils.enable(EXTENSION_MODULE, default_set=True)
+    out = tmp_path / "again.png"
+    r = subprocess.run([sys.executable, "-c", RENDER_WITHOUT_PELT, path, str(out)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    img = bpy.data.images.load(str(out))
+    again = np.empty(48 * 48 * 4, np.float32)
+    img.pixels.foreach_get(again)
+    again = again.reshape(48, 48, 4)
+    assert np.abs(again - image).mean() < 0.01                        # and renders the same without Pelt

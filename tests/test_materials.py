@@ -1,16 +1,26 @@
-"""Fur materials: node structure, light drivers, live parameters, Cycles, and what small renders show."""
+"""Fur materials: node structure, light drivers, live parameters, the sheen (lights, shadows, no pixel
+pattern), which slice each shell shows, and EEVEE against Cycles in linear light."""
 
 import math
 
 import numpy as np
 import pytest
 
-from helpers import activate, render_image, sphere
+from benchmarks import metrics
+from helpers import activate, black_world, render_image, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
+F = None
 
-def setup_scene(*, fins=True, shells=12, preset="bear", sheen_only=False, light_angle=-60.0):
+
+@pytest.fixture(autouse=True)
+def fur_module(blender):
+    global F
+    F = blender.addon.fur
+
+
+def setup_scene(*, fins=True, shells=12, preset="bear", sheen_only=False, light_angle=-60.0, sun=True):
     """A furry sphere seen from the front, lit by one sun rotated about the view axis."""
     import bpy
     for o in list(bpy.data.objects):
@@ -23,25 +33,31 @@ def setup_scene(*, fins=True, shells=12, preset="bear", sheen_only=False, light_
     cam.data.lens = 50
     s = sphere(32, 16)
     bpy.ops.object.shade_smooth()
-    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
-    scene.collection.objects.link(sun)
-    sun.data.energy = 4.0
-    aim(sun, light_angle)
+    light = add_sun(scene, light_angle) if sun else None
     activate(s)
     bpy.ops.pelt.add_fur(preset=preset, resolution=64, shells=shells, auto_shells=False, fins=fins)
-    fur = bpy.data.objects[f"{s.name} Fur"]
-    scene.world.color = (0, 0, 0)
+    fur = F.coat_of(s)
+    black_world(scene)
     if sheen_only:
         fur.pelt.root_color = fur.pelt.tip_color = (0, 0, 0)
         fur.pelt.sheen_strength = 3.0
         s.hide_render = True
-    return scene, s, fur, sun
+    return scene, s, fur, light
 
 
-def aim(sun, angle_deg):
+def add_sun(scene, angle, name="Sun", energy=4.0):
+    import bpy
+    sun = bpy.data.objects.new(name, bpy.data.lights.new(name, "SUN"))
+    scene.collection.objects.link(sun)
+    sun.data.energy = energy
+    aim(sun, angle)
+    return sun
+
+
+def aim(sun, angle_deg, elevation=70):
     """A sun in front of the sphere, a little above, swung by ``angle_deg`` about the vertical axis:
     its +Z axis (towards the light) is (0.94 sin a, -0.94 cos a, 0.34), screen right being +X."""
-    sun.rotation_euler = (math.radians(70), 0, math.radians(angle_deg))
+    sun.rotation_euler = (math.radians(elevation), 0, math.radians(angle_deg))
 
 
 def brightest_x(img, frac=0.05):
@@ -51,66 +67,84 @@ def brightest_x(img, frac=0.05):
     return xs.mean()
 
 
+def lut_taps(group):
+    return [n for n in group.nodes if n.bl_idname == "ShaderNodeTexImage"]
+
+
 def test_shell_material_structure(blender):
     import bpy
     scene, s, fur, sun = setup_scene(shells=8)
-    mat = bpy.data.materials[f"Pelt {fur.name} Shells 0"]
+    mat = fur.pelt.shell_materials[0].material
     nodes = mat.node_tree.nodes
     kinds = {n.bl_idname for n in nodes}
     assert {"ShaderNodeAttribute", "ShaderNodeTexImage", "ShaderNodeGroup", "ShaderNodeOutputMaterial"} <= kinds
     attrs = {n.attribute_name for n in nodes if n.bl_idname == "ShaderNodeAttribute"}
     A = blender.shaders.attributes
-    assert {A.HEIGHT, A.UV, A.TANGENT, A.BASE_NORMAL, A.DENSITY, A.SHELL_COUNT} <= attrs
-    images = {n.image.name for n in nodes if n.bl_idname == "ShaderNodeTexImage"}
-    assert images == {f"Pelt {fur.name} Shells 0", f"Pelt {fur.name} Color"}
+    assert {A.HEIGHT, A.UV, A.TANGENT, A.BASE_NORMAL, A.DENSITY, A.WEIGHT} <= attrs
+    images = {n.image for n in nodes if n.bl_idname == "ShaderNodeTexImage"}
+    assert images == {fur.pelt.shell_images[0].image, fur.pelt.color_image}
     shading = nodes["Pelt Fur Shading"]
-    out = next(n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial")
-    assert out.inputs["Surface"].links[0].from_node == shading
+    outputs = {n.target: n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
+    assert set(outputs) == {"EEVEE", "CYCLES"}
+    assert all(o.inputs["Surface"].links[0].from_node == shading for o in outputs.values())
     assert shading.inputs["Coverage"].is_linked and shading.inputs["Sheen"].links[0].from_node == nodes["Pelt Lights"]
+    assert nodes["Pelt Lights"].node_tree == fur.pelt.lights
     assert mat.surface_render_method == "DITHERED"
-    # the fin material reads the fin strip and is marked as a fin
-    fin = bpy.data.materials[f"Pelt {fur.name} Fin"]
+    fin = fur.pelt.fin_material
     assert fin.node_tree.nodes["Pelt Fur Shading"].inputs["Is Fin"].default_value == 1.0
-    assert any(n.bl_idname == "ShaderNodeTexImage" and n.image.name == f"Pelt {fur.name} Fin" for n in fin.node_tree.nodes)
+    assert any(n.bl_idname == "ShaderNodeTexImage" and n.image == fur.pelt.fin_image for n in fin.node_tree.nodes)
     # images: slices four to an 8-bit image, the lookup texture float, all packed
-    for im in bpy.data.images:
-        if im.name.startswith("Pelt "):
-            assert im.packed_file is not None and im.alpha_mode == "CHANNEL_PACKED"
-    assert bpy.data.images[f"Pelt {fur.name} LUT"].is_float
-    assert not bpy.data.images[f"Pelt {fur.name} Shells 0"].is_float
+    for im in F.textures_of(fur) + [fur.pelt.lut]:
+        assert im.packed_file is not None and im.alpha_mode == "CHANNEL_PACKED"
+    assert fur.pelt.lut.is_float and not fur.pelt.shell_images[0].image.is_float
     fin_rows = blender.furgen.fin_height_texels(blender.furgen.PRESETS["bear"].replace(resolution=64))
     assert fur.pelt.texture_bytes == 2 * 64 * 64 * 4 + 64 * 64 * 4 + fin_rows * 64 * 4 + 64 * 64 * 16
+    # the lookup texture is read with unfiltered taps only (see test_no_pixel_pattern_in_eevee)
+    assert all(n.interpolation == "Closest" for n in lut_taps(fur.pelt.lights))
 
 
-def test_lights_group_has_one_term_per_light_with_simple_drivers():
+def test_lights_group_follows_each_light_with_simple_drivers():
     import bpy
     scene, s, fur, sun = setup_scene(shells=4)
-    group = bpy.data.node_groups[f"Pelt Lights {fur.name}"]
-
-    def luts():
-        return sum(1 for n in group.nodes if n.bl_idname == "ShaderNodeTexImage")
-
-    assert luts() == 1
+    group = fur.pelt.lights
+    assert len(lut_taps(group)) == 4                     # four hand-filtered taps a light
     drivers = group.animation_data.drivers
     assert len(drivers) == 7 and all(d.driver.is_simple_expression and d.driver.is_valid for d in drivers)
-    paths = {v.targets[0].data_path for d in drivers for v in d.driver.variables}
-    assert {"matrix_world[2][0]", "data.color[0]", "data.energy", "hide_render"} <= paths
-    # adding and removing lights is picked up (a depsgraph handler; the saved file needs none)
+    # every colour channel of every light reaches its own socket
+    sun.data.color = (0.2, 0.5, 0.9)
     lamp = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT"))
+    lamp.data.color = (0.7, 0.1, 0.3)
+    lamp.data.energy = 50.0
+    lamp.location = (1.0, -2.0, 3.0)
     scene.collection.objects.link(lamp)
+    bpy.context.view_layer.update()   # the handler picks the new light up
+    assert len(lut_taps(group)) == 8
+
+    def node(label):
+        return next(n for n in group.nodes if n.label == label)
+
     bpy.context.view_layer.update()
-    assert luts() == 2
-    assert any(v.targets[0].data_path == "matrix_world[3][1]" for d in group.animation_data.drivers for v in d.driver.variables)
+    for light, rgb in ((sun, (0.2, 0.5, 0.9)), (lamp, (0.7, 0.1, 0.3))):
+        col = node(f"{light.name} colour")
+        np.testing.assert_allclose([col.inputs[i].default_value for i in range(3)], rgb, atol=1e-6)
+    where = node("Lamp position")
+    np.testing.assert_allclose([where.inputs[i].default_value for i in range(3)], (1.0, -2.0, 3.0), atol=1e-6)
+    assert node("Lamp strength").outputs[0].default_value == pytest.approx(50.0)
+    # a light hidden from renders contributes nothing
+    lamp.hide_render = True
+    bpy.context.view_layer.update()
+    assert node("Lamp strength").outputs[0].default_value == 0.0
+    assert node("Sun strength").outputs[0].default_value == pytest.approx(4.0)
     bpy.data.objects.remove(lamp)
     bpy.context.view_layer.update()
-    assert luts() == 1
+    assert len(lut_taps(group)) == 4
 
 
 def test_drivers_follow_the_light_after_reload_without_scripts(tmp_path):
     import bpy
     scene, s, fur, sun = setup_scene(shells=4)
     path = str(tmp_path / "f.blend")
-    group_name = f"Pelt Lights {fur.name}"
+    group_name = fur.pelt.lights.name
     bpy.ops.wm.save_as_mainfile(filepath=path)
     bpy.ops.wm.open_mainfile(filepath=path, load_ui=False, use_scripts=False)
     sun = bpy.data.objects["Sun"]
@@ -124,27 +158,29 @@ def test_drivers_follow_the_light_after_reload_without_scripts(tmp_path):
 
 
 def test_parameters_update_without_rebake():
-    import bpy
     scene, s, fur, sun = setup_scene(shells=8)
-    image = bpy.data.images[f"Pelt {fur.name} Shells 0"]
+    image = fur.pelt.shell_images[0].image
     pixels = np.empty(len(image.pixels), np.float32)
     image.pixels.foreach_get(pixels)
+    materials = {m.name: len(m.node_tree.nodes) for m in F.materials_of(fur)}
     fur.pelt.root_color = (1.0, 0.0, 0.0)
     fur.pelt.fin_fade_angle = 0.5
-    for name in fur["pelt_materials"]:
-        node = bpy.data.materials[name].node_tree.nodes["Pelt Fur Shading"]
-        assert tuple(node.inputs["Root Color"].default_value)[:3] == (1.0, 0.0, 0.0)
-        assert node.inputs["Fin Fade Angle"].default_value == pytest.approx(0.5)
+    # the look lives on the coat object, where every material reads it (object attributes)
+    assert tuple(fur["pelt_root_color"]) == (1.0, 0.0, 0.0) and fur["pelt_fin_fade_angle"] == pytest.approx(0.5)
+    for mat in F.materials_of(fur):
+        reads = {n.attribute_name for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeAttribute" and n.attribute_type == "OBJECT"}
+        assert {"pelt_root_color", "pelt_fin_fade_angle", "pelt_sheen_strength"} <= reads
+    assert {m.name: len(m.node_tree.nodes) for m in F.materials_of(fur)} == materials   # no material rebuilt
     after = np.empty_like(pixels)
-    bpy.data.images[f"Pelt {fur.name} Shells 0"].pixels.foreach_get(after)
-    assert bpy.data.images[f"Pelt {fur.name} Shells 0"] == image and np.array_equal(after, pixels)
-    lut = bpy.data.images[f"Pelt {fur.name} LUT"]
+    fur.pelt.shell_images[0].image.pixels.foreach_get(after)
+    assert fur.pelt.shell_images[0].image == image and np.array_equal(after, pixels)
+    lut = fur.pelt.lut
     g_before = np.empty(len(lut.pixels), np.float32)
     lut.pixels.foreach_get(g_before)
     fur.pelt.shininess = 500.0
     g_after = np.empty_like(g_before)
-    lut.pixels.foreach_get(g_after)
-    assert g_after[1::4].sum() < g_before[1::4].sum()   # narrower lobe
+    fur.pelt.lut.pixels.foreach_get(g_after)
+    assert fur.pelt.lut == lut and g_after[1::4].sum() < g_before[1::4].sum()   # rewritten in place, narrower
 
 
 def test_cycles_gets_enough_transparent_bounces():
@@ -155,10 +191,204 @@ def test_cycles_gets_enough_transparent_bounces():
     s = sphere(8, 4)
     activate(s)
     bpy.ops.pelt.add_fur(preset="velvet", resolution=32, shells=40, auto_shells=False)
-    assert scene.cycles.transparent_max_bounces >= 48
-    bpy.data.objects["Sphere Fur"].pelt.shells = 100   # live changes keep it in step
-    assert scene.cycles.transparent_max_bounces >= 108
+    assert scene.cycles.transparent_max_bounces >= 2 * 40       # see test_fewer_shells_keep_the_coats_coverage
+    fur = F.coat_of(s)
+    fur.pelt.slices = 100
+    activate(fur)
+    bpy.ops.pelt.rebuild()
+    fur.pelt.render_shells = 100   # live changes keep it in step
+    assert scene.cycles.transparent_max_bounces >= 2 * 100
 
+
+def test_rebuild_updates_images_in_place_and_bakes_lower_detail():
+    import bpy
+    scene, s, fur, sun = setup_scene(shells=8)
+    activate(fur)
+    before = {im.as_pointer() for im in F.textures_of(fur)}
+    fur.pelt.texture_lod = 1
+    assert bpy.ops.pelt.rebuild() == {"FINISHED"}
+    assert {im.as_pointer() for im in F.textures_of(fur)} == before   # the same datablocks, rewritten
+    assert tuple(fur.pelt.shell_images[0].image.size) == (32, 32)       # mip level 1 of 64^2
+    assert tuple(fur.pelt.fin_image.size)[0] == 32
+
+
+# --- the sheen and its lights -------------------------------------------------------------------------
+
+def sheen_of(scene, fur, engine="EEVEE", size=64, samples=8, off=None):
+    """The sheen alone, in linear light: the render at Sheen 0.6 minus the render at Sheen 0 (``off``,
+    when it is already at hand). Returns (sheen, render at 0.6, render at 0)."""
+    if off is None:
+        fur.pelt.sheen_strength = 0.0
+        off = render_image(scene, size=size, samples=samples, engine=engine, linear=True)
+    fur.pelt.sheen_strength = 0.6
+    on = render_image(scene, size=size, samples=samples, engine=engine, linear=True)
+    return metrics.luminance(on[..., :3] - off[..., :3]), on, off
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("order", ["coat first", "light first"])
+def test_sheen_shows_whichever_comes_first(order):
+    import bpy
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    from conftest import _enable
+    _enable()
+    scene = bpy.context.scene
+    black_world(scene)
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    cam.location, cam.rotation_euler = (0, -4.0, 0), (math.pi / 2, 0, 0)
+    if order == "light first":
+        add_sun(scene, -40)
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16)
+    s = bpy.context.active_object
+    bpy.ops.object.shade_smooth()
+    bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=8, auto_shells=False)
+    fur = F.coat_of(s)
+    assert fur.pelt.lut is not None and fur.pelt.lut.users > 0       # the coat owns its LUT, lights or not
+    if order == "coat first":
+        assert bpy.ops.pelt.refresh_lights() == {"FINISHED"}        # no lights yet: says so (see below)
+        add_sun(scene, -40)
+        bpy.context.view_layer.update()
+    fur.pelt.shininess = 12.0                                         # the lookup texture is there to rebake
+    sheen, _, _ = sheen_of(scene, fur)
+    assert sheen.max() > 0.05 and (sheen > 0.01).sum() > 40
+
+
+def test_refresh_lights_says_why_it_cannot_work():
+    import bpy
+    from conftest import _enable
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    _enable()
+    with pytest.raises(RuntimeError, match="no coat"):
+        bpy.ops.pelt.refresh_lights()   # CANCELLED with an error report: nothing to refresh
+    bpy.ops.mesh.primitive_uv_sphere_add()
+    bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=2, auto_shells=False)
+    fur = F.coat_of(bpy.context.active_object)
+    lut = fur.pelt.lut
+    # even a coat whose lookup texture was deleted behind its back gets it back, with its shininess
+    bpy.data.images.remove(lut)
+    assert fur.pelt.lut is None
+    fur.pelt.shininess = 33.0
+    assert fur.pelt.lut is not None and fur.pelt.lights is not None
+    assert all(m.node_tree.nodes["Pelt Lights"].node_tree == fur.pelt.lights for m in F.materials_of(fur))
+
+
+def shadow_scene(engine):
+    """A furry sphere lit by a sun; a plane hidden from the camera shades its left half."""
+    import bpy
+    scene, s, fur, sun = setup_scene(shells=12, fins=False, light_angle=-20.0)
+    skin_material(s)
+    fur.pelt.shininess = 6.0                  # a broad sheen, so that it covers the shaded part
+    sun.data.angle = math.radians(1.0)
+    bpy.ops.mesh.primitive_plane_add(size=4, location=(-2.05, -1.4, 1.0))
+    occluder = bpy.context.active_object
+    occluder.rotation_euler = (math.radians(70), 0, math.radians(-20))
+    occluder.visible_camera = False
+    occluder.hide_render = True
+    scene.render.film_transparent = True
+    return scene, fur, occluder
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("engine", ["EEVEE", "CYCLES"])
+def test_sheen_obeys_shadows(engine):
+    samples = 8 if engine == "EEVEE" else 32
+    scene, fur, occluder = shadow_scene(engine)
+    # direct light only: the shadow factor is about the lamps; Cycles' bounce light reaches every
+    # diffuse closure (the sheen's carrier too), about 17 % of this sheen, shadow or not
+    scene.cycles.diffuse_bounces = scene.cycles.transmission_bounces = 0
+    free, lit_free, _ = sheen_of(scene, fur, engine, samples=samples)
+    occluder.hide_render = False
+    shaded, lit_occ, dark_occ = sheen_of(scene, fur, engine, samples=samples)
+    fur_px = lit_free[..., 3] > 0.5
+    ratio = metrics.luminance(lit_occ[..., :3]) / np.maximum(metrics.luminance(lit_free[..., :3]), 1e-6)
+    shadow = fur_px & (ratio < 0.3) & (free > 0.02)
+    lit = fur_px & (ratio > 0.95) & (free > 0.02)
+    assert shadow.sum() > 30 and lit.sum() > 30, (shadow.sum(), lit.sum())
+    assert shaded[shadow].mean() <= 0.3 * free[shadow].mean()         # in the cast shadow: at most 30 %
+    fur.pelt.sheen_shadowing = 0.0                                      # the shadow factor switched off
+    unshadowed, _, _ = sheen_of(scene, fur, engine, samples=samples, off=dark_occ)   # Sheen 0 is the same build
+    assert shaded[lit].mean() == pytest.approx(unshadowed[lit].mean(), rel=0.10)   # lit: within 10 %
+
+
+@pytest.mark.render
+def test_no_pixel_pattern_in_eevee():
+    # The lookup texture read through a filtered image node let the GPU pick its footprint from the
+    # screen-space derivatives of (T.L, T.V), which jump across dithered shells: EEVEE drew a 2- and
+    # 4-pixel grid over the fur (period-4 peak 4.8x the median at this size). Hand-filtered taps: none.
+    scene, s, fur, sun = setup_scene(shells=16, fins=False, light_angle=-30.0)
+    img = render_image(scene, size=160, samples=8)
+    mask = np.zeros(img.shape[:2], bool)
+    mask[55:105, 55:105] = True                                        # inside the sphere's disc
+    period, peak, (periods, ratios) = metrics.stripe_spectrum(img[::-1], mask)
+    grid = (np.abs(periods - 2.0) < 0.15) | (np.abs(periods - 4.0) < 0.25)
+    assert ratios[grid].max() < 2.5, (period, peak)
+
+
+def slice_plane(x, slices, shells, k, seed):
+    """A plane at x with a coat of ``slices`` slices drawing ``shells``, whose only coverage is 0.5 in
+    slice k; red roots, blue tips, so that colour tells the height of the shell that shows slice k."""
+    import bpy
+    bpy.ops.mesh.primitive_plane_add(size=0.8, location=(x, 0, 0))
+    plane = bpy.context.active_object
+    bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=slices, auto_shells=False, fins=False, seed=seed)
+    fur = F.coat_of(plane)
+    plane.hide_render = True                 # the fur alone
+    fur.pelt.render_shells = fur.pelt.viewport_shells = shells
+    fur.pelt.root_color, fur.pelt.tip_color = (1, 0, 0), (0, 0, 1)
+    fur.pelt.self_shadow, fur.pelt.sheen_strength = 1.0, 0.0
+    for g, ref in enumerate(fur.pelt.shell_images):
+        px = np.zeros((16, 16, 4), np.float32)
+        if g == k // 4:
+            px[..., k % 4] = 0.5
+        ref.image.pixels.foreach_set(px.ravel())
+        ref.image.update()
+        ref.image.pack()             # as Pelt stores them: renderers read the packed pixels
+    colour = np.ones((16, 16, 4), np.float32)
+    colour[..., 3] = 0.0                      # no union to fill from: each shell shows only its own slice
+    fur.pelt.color_image.pixels.foreach_set(colour.ravel())
+    fur.pelt.color_image.update()
+    fur.pelt.color_image.pack()
+    return fur
+
+
+@pytest.mark.render
+def test_each_shell_shows_its_slice_in_the_render(blender):
+    # Off by one either way in the height a shell sits at or the channel it reads, and the colour or the
+    # coverage of these planes is wrong. Cycles: exact transparency, fast on small images.
+    import bpy
+    scene = bpy.context.scene
+    for o in list(bpy.data.objects):
+        if o.type in ("MESH", "LIGHT"):
+            bpy.data.objects.remove(o)
+    cases = [(8, 8, 0), (8, 8, 3), (8, 8, 4), (8, 8, 7), (7, 3, 2), (7, 3, 3), (7, 3, 6)]
+    furs = [slice_plane(x - 3.0, n, s, k, seed) for seed, (x, (n, s, k)) in enumerate(zip(range(7), cases))]
+    sun = add_sun(scene, 0, energy=math.pi)
+    sun.rotation_euler = (0, 0, 0)                                     # straight down
+    cam = scene.camera
+    cam.data.type = "ORTHO"
+    cam.data.ortho_scale = 7.2
+    cam.location, cam.rotation_euler = (0, 0, 5), (0, 0, 0)
+    black_world(scene)
+    scene.render.film_transparent = True
+    img = render_image(scene, size=72, samples=16, engine="CYCLES", linear=True)   # 10 px a unit
+    order = blender.furgen.draw_order
+    for i, (n, shells, k) in enumerate(cases):
+        centre = int(round(36 + (i - 3.0) * 72 / 7.2))
+        px = img[33:40, centre - 2:centre + 3].reshape(-1, 4).mean(axis=0)
+        drawn = k in order(n)[:shells]
+        if not drawn:
+            assert px[3] < 0.02, (n, shells, k, px)
+            continue
+        assert px[3] == pytest.approx(128 / 255, abs=0.04), (n, shells, k, px)
+        # coloured at the middle of the slices the shell stands for (its own height with one shell a slice)
+        w = dict(zip(order(n)[:shells], blender.furgen.shell_weights(shells, shells, n)))[k]
+        height = (k + 1) / n - max(w - 1, 0) / (2 * n)
+        assert px[0] / (px[0] + px[2]) == pytest.approx(1 - height, abs=0.03), (n, shells, k, px)
+
+
+# --- renders ------------------------------------------------------------------------------------------
 
 @pytest.mark.render
 def test_sheen_follows_the_sun():
@@ -199,29 +429,61 @@ def test_fins_add_coverage_beyond_the_silhouette_at_grazing_view():
     assert covered[True] > 1.3 * covered[False] > 0
 
 
-def test_rebuild_updates_images_in_place_and_bakes_lower_detail():
+def skin_material(obj, rgb=(0.035, 0.022, 0.014)):
+    """A dark matte skin, as under real fur (the factory grey would shine through every gap)."""
     import bpy
-    scene, s, fur, sun = setup_scene(shells=8)
-    activate(fur)
-    before = {im.name: im.as_pointer() for im in bpy.data.images if im.name.startswith("Pelt ")}
-    fur.pelt.texture_lod = 1
-    assert bpy.ops.pelt.rebuild() == {"FINISHED"}
-    after = {im.name: im.as_pointer() for im in bpy.data.images if im.name.startswith("Pelt ")}
-    assert after == before   # the same datablocks, rewritten
-    assert tuple(bpy.data.images[f"Pelt {fur.name} Shells 0"].size) == (32, 32)   # mip level 1 of 64^2
-    assert tuple(bpy.data.images[f"Pelt {fur.name} Fin"].size)[0] == 32
+    mat = bpy.data.materials.new("Skin")
+    mat.use_nodes = True
+    mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (*rgb, 1.0)
+    mat.node_tree.nodes["Principled BSDF"].inputs["Roughness"].default_value = 1.0
+    obj.data.materials.append(mat)
 
 
 @pytest.mark.render
-def test_cycles_renders_the_same_materials():
-    scene, s, fur, sun = setup_scene(shells=12)
+def test_eevee_and_cycles_agree_in_linear_light():
+    # Linear light (OpenEXR), fur-only pixels: the fur's mean colour within 15 %; the fringe beyond the
+    # bare skin within 25 % in coverage and in brightness (no rim that one renderer lacks)
+    scene, s, fur, sun = setup_scene(shells=12, light_angle=-40.0)
+    skin_material(s)
     scene.render.film_transparent = True
     fur.pelt.height = 0.2
+    eevee = render_image(scene, size=64, samples=16, linear=True)
+    cycles = render_image(scene, size=64, samples=64, engine="CYCLES", linear=True)
     fur.hide_render = True
-    base = render_image(scene, size=48, samples=8, engine="CYCLES")[..., 3] > 0.5
-    fur.hide_render = False
-    img = render_image(scene, size=48, samples=8, engine="CYCLES")
-    assert scene.cycles.transparent_max_bounces >= 12 + 8
-    assert img[..., 3][~base].sum() > 10          # fur beyond the bare silhouette
-    lum = img[..., :3].mean(-1)[base]
-    assert lum.mean() > 0.01 and np.isfinite(img).all()   # lit, not the black of too few bounces
+    body = render_image(scene, size=64, samples=1, engine="CYCLES", linear=True)[..., 3] > 0.5
+    fur_px = (eevee[..., 3] > 0.5) & (cycles[..., 3] > 0.5)
+    for name, img in (("eevee", eevee), ("cycles", cycles)):
+        assert np.isfinite(img).all(), name
+    mean_e, mean_c = metrics.masked_mean(eevee, fur_px), metrics.masked_mean(cycles, fur_px)
+    np.testing.assert_allclose(mean_e, mean_c, rtol=0.15)
+    fringe = ~body
+    cov_e, cov_c = eevee[..., 3][fringe].sum(), cycles[..., 3][fringe].sum()
+    assert cov_e == pytest.approx(cov_c, rel=0.25)
+    ring = fringe & (eevee[..., 3] > 0.2) & (cycles[..., 3] > 0.2)
+    bright_e = metrics.luminance(eevee[..., :3])[ring].mean()
+    bright_c = metrics.luminance(cycles[..., :3])[ring].mean()
+    assert bright_e == pytest.approx(bright_c, rel=0.25)
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("engine", ["EEVEE", "CYCLES"])
+def test_fewer_shells_keep_the_coats_coverage(engine):
+    # A coat drawing 4 of its 32 slices covers the skin as the full coat does (within 12 %): each shell
+    # stands for 8 slices, its own and the union's share of the other 7. Compounding a shell's own
+    # coverage instead (1 - (1 - a)^8) lost 40 % in Cycles, which samples every texel of the slice; and
+    # Cycles draws all 32 only with twice as many transparent bounces (Pelt raises the limit).
+    import bpy
+    scene, s, fur, sun = setup_scene(shells=32, fins=False)
+    skin_material(s, (0.0, 0.0, 0.0))
+    fur.pelt.root_color = fur.pelt.tip_color = (1.0, 1.0, 1.0)
+    fur.pelt.self_shadow, fur.pelt.sheen_strength = 1.0, 0.0
+    bpy.data.objects.remove(sun)
+    black_world(scene)
+    # white fur on black skin under a uniform white sky: the image is the fur's coverage
+    scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    samples = 8 if engine == "EEVEE" else 24
+    full = metrics.luminance(render_image(scene, size=64, samples=samples, engine=engine, linear=True)[..., :3])
+    fur.pelt.render_shells = fur.pelt.viewport_shells = 4
+    few = metrics.luminance(render_image(scene, size=64, samples=samples, engine=engine, linear=True)[..., :3])
+    disc = full > 0.02
+    assert few[disc].mean() == pytest.approx(full[disc].mean(), rel=0.12)

@@ -1,0 +1,234 @@
+"""EEVEE against Cycles, and what the sheen's shadowing costs, measured in one run (linear light).
+
+    python benchmarks/engines.py [--quick]
+
+1. The demo's bear in both engines (480 px; --quick 160): mean linear colour of the fur, brightness and
+   coverage of the fringe beyond the bare body, as EEVEE / Cycles ratios.
+2. Level of detail: the bear's coverage at 8 and 4 of its 32 slices against all 32, in each engine.
+3. The pixel pattern: the strongest 2- or 4-pixel period of the fur's high-passed spectrum (peak over
+   median) with Pelt's hand-filtered lookup taps, and with the filtered image node they replaced.
+4. The sheen in a cast shadow (and where lit), against the unshadowed sheen, in each engine.
+5. Cost of the shadow-aware sheen on 32 and 64 dithered shells (EEVEE, 128 px): render time against the
+   unshadowed emission sheen, interleaved, as a median ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="pelt-bench-"))
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+from benchmarks import metrics  # noqa: E402
+
+EEVEE = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+
+
+def install():
+    import importlib
+    tool = next(f for p in sys.path for f in glob.glob(os.path.join(p, "bpy", "*", "scripts", "addons_core", "bl_pkg", "cli", "blender_ext.py")))
+    dist = Path(tempfile.mkdtemp())
+    subprocess.run([sys.executable, tool, "build", "--source-dir", str(ROOT), "--output-dir", str(dist)], check=True, capture_output=True)
+    bpy.ops.extensions.package_install_files(filepath=str(next(dist.glob("*.zip"))), repo="user_default", enable_on_install=True)
+    return importlib.import_module("bl_ext.user_default.pelt")
+
+
+def render(scene, size, samples, engine):
+    """Linear RGBA (OpenEXR), row 0 at the bottom, and the seconds the render took."""
+    scene.render.resolution_x = scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    scene.render.engine = engine
+    if engine == "CYCLES":
+        scene.cycles.samples = samples
+        scene.cycles.use_denoising = False
+        scene.cycles.device = "CPU"
+    else:
+        scene.eevee.taa_render_samples = samples
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    path = os.path.join(tempfile.mkdtemp(), "r.exr")
+    scene.render.filepath = path
+    t = time.perf_counter()
+    bpy.ops.render.render(write_still=True)
+    seconds = time.perf_counter() - t
+    img = bpy.data.images.load(path)
+    px = np.empty(size * size * 4, np.float32)
+    img.pixels.foreach_get(px)
+    bpy.data.images.remove(img)
+    return px.reshape(size, size, 4), seconds
+
+
+def demo_file(size):
+    out = Path(tempfile.mkdtemp(prefix="pelt-demo-"))
+    subprocess.run([sys.executable, str(ROOT / "scripts" / "demo.py"), "--resolution", str(size), "--samples", "1",
+                    "--transparent", "--out", str(out)], check=True, capture_output=True)
+    return str(out / "bear.blend")
+
+
+def open_demo(path):
+    bpy.ops.wm.open_mainfile(filepath=path, load_ui=False)
+    return bpy.context.scene, bpy.data.objects["Bear Fur"]
+
+
+def engines_on_the_demo(path, size):
+    scene, fur = open_demo(path)
+    e, _ = render(scene, size, 16, EEVEE)
+    c, _ = render(scene, size, 64, "CYCLES")
+    fur.hide_render = True
+    body = render(scene, size, 1, "CYCLES")[0][..., 3] > 0.5
+    fur_px = (e[..., 3] > 0.5) & (c[..., 3] > 0.5)
+    ring = ~body & (e[..., 3] > 0.2) & (c[..., 3] > 0.2)
+    colour = metrics.masked_mean(e, fur_px) / metrics.masked_mean(c, fur_px)
+    bright = metrics.luminance(e)[ring].mean() / metrics.luminance(c)[ring].mean()
+    cover = e[..., 3][~body].sum() / c[..., 3][~body].sum()
+    print(f"1. demo at {size} px, EEVEE / Cycles: fur colour R {colour[0]:.3f} G {colour[1]:.3f} B {colour[2]:.3f}; "
+          f"fringe brightness {bright:.3f}, fringe coverage {cover:.3f}", flush=True)
+
+
+def coverage_at_lod(path, pelt, size):
+    """White fur, black skin and no lamps under a white sky: the image is the coverage."""
+    results = {}
+    for engine, samples in ((EEVEE, 16), ("CYCLES", 48)):
+        values = {}
+        for shells in (32, 8, 4):
+            scene, fur = open_demo(path)
+            for light in [o for o in bpy.data.objects if o.type == "LIGHT"]:
+                bpy.data.objects.remove(light)
+            fur.pelt.root_color = fur.pelt.tip_color = (1, 1, 1)
+            fur.pelt.sheen_strength, fur.pelt.self_shadow = 0.0, 1.0
+            fur.pelt.auto_shells = False
+            fur.pelt.render_shells = fur.pelt.viewport_shells = shells
+            skin = bpy.data.materials["Bear Skin"].node_tree.nodes["Principled BSDF"]
+            skin.inputs["Base Color"].default_value = (0, 0, 0, 1)
+            scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (1, 1, 1, 1)
+            img, _ = render(scene, size, samples, engine)
+            values[shells] = img
+        mask = metrics.luminance(values[32]) > 0.02
+        full = metrics.luminance(values[32])[mask].mean()
+        results[engine] = {n: metrics.luminance(values[n])[mask].mean() / full for n in (8, 4)}
+    e, c = results[EEVEE], results["CYCLES"]
+    print(f"2. coverage against all 32 slices: EEVEE 8 shells {e[8]:.3f}, 4 shells {e[4]:.3f}; "
+          f"Cycles 8 shells {c[8]:.3f}, 4 shells {c[4]:.3f}", flush=True)
+
+
+def furry_sphere(pelt, shells=16, fins=False, angle=-30.0):
+    bpy.ops.wm.read_factory_settings(use_empty=False)
+    import addon_utils
+    addon_utils.enable("bl_ext.user_default.pelt", default_set=True)
+    scene = bpy.context.scene
+    for o in list(bpy.data.objects):
+        if o.type in ("MESH", "LIGHT"):
+            bpy.data.objects.remove(o)
+    cam = scene.camera
+    cam.location, cam.rotation_euler = (0, -4.0, 0), (math.pi / 2, 0, 0)
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16)
+    s = bpy.context.active_object
+    bpy.ops.object.shade_smooth()
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    scene.collection.objects.link(sun)
+    sun.data.energy = 4.0
+    sun.rotation_euler = (math.radians(70), 0, math.radians(angle))
+    bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=shells, auto_shells=False, fins=fins)
+    fur = pelt.addon.fur.coat_of(s)
+    fur.visible_shadow = False
+    scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (0, 0, 0, 1)
+    return scene, s, fur, sun
+
+
+def pixel_pattern(pelt):
+    ratios = {}
+    for variant in ("taps", "filtered"):
+        scene, s, fur, sun = furry_sphere(pelt)
+        if variant == "filtered":   # what the taps replaced: one filtered image node a light
+            group = fur.pelt.lights
+            for node in [n for n in group.nodes if n.bl_idname == "ShaderNodeTexImage"]:
+                node.interpolation = "Linear"
+        img, _ = render(scene, 160, 8, EEVEE)
+        mask = np.zeros((160, 160), bool)
+        mask[55:105, 55:105] = True
+        _, _, (periods, r) = metrics.stripe_spectrum(img[::-1], mask)
+        grid = (np.abs(periods - 2.0) < 0.15) | (np.abs(periods - 4.0) < 0.25)
+        ratios[variant] = r[grid].max()
+    print(f"3. pixel pattern, strongest 2/4-px peak over median (EEVEE, 160 px, 8 samples): "
+          f"taps {ratios['taps']:.2f}, filtered image node {ratios['filtered']:.2f}", flush=True)
+
+
+def sheen_in_shadow(pelt):
+    for engine, samples in ((EEVEE, 8), ("CYCLES", 32)):
+        scene, s, fur, sun = furry_sphere(pelt, shells=12, angle=-20.0)
+        skin = bpy.data.materials.new("Skin")
+        skin.use_nodes = True
+        skin.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.035, 0.022, 0.014, 1)
+        s.data.materials.append(skin)
+        fur.pelt.shininess = 6.0
+        sun.data.angle = math.radians(1.0)
+        scene.cycles.diffuse_bounces = scene.cycles.transmission_bounces = 0
+        scene.render.film_transparent = True
+        bpy.ops.mesh.primitive_plane_add(size=4, location=(-2.05, -1.4, 1.0))
+        occluder = bpy.context.active_object
+        occluder.rotation_euler = (math.radians(70), 0, math.radians(-20))
+        occluder.visible_camera = False
+
+        def sheen(shadowing, occluded):
+            occluder.hide_render = not occluded
+            fur.pelt.sheen_shadowing = shadowing
+            fur.pelt.sheen_strength = 0.6
+            on, _ = render(scene, 64, samples, engine)
+            fur.pelt.sheen_strength = 0.0
+            off, _ = render(scene, 64, samples, engine)
+            return metrics.luminance(on[..., :3] - off[..., :3]), on
+
+        free, lit_free = sheen(1.0, False)
+        shaded, lit_occ = sheen(1.0, True)
+        old, _ = sheen(0.0, True)
+        ratio = metrics.luminance(lit_occ[..., :3]) / np.maximum(metrics.luminance(lit_free[..., :3]), 1e-6)
+        fur_px = lit_free[..., 3] > 0.5
+        shadow = fur_px & (ratio < 0.3) & (free > 0.02)
+        lit = fur_px & (ratio > 0.95) & (free > 0.02)
+        print(f"4. {'EEVEE' if engine == EEVEE else 'Cycles'}: sheen in the cast shadow {shaded[shadow].mean() / free[shadow].mean():.0%} "
+              f"of the unoccluded sheen (unshadowed build {old[shadow].mean() / free[shadow].mean():.0%}); "
+              f"lit part {shaded[lit].mean() / old[lit].mean():.3f}x the unshadowed build", flush=True)
+
+
+def sheen_cost(pelt, rounds):
+    for shells in (32, 64):
+        scene, s, fur, sun = furry_sphere(pelt, shells=shells)
+        render(scene, 128, 1, EEVEE)   # compile the shaders once
+        times = {1.0: [], 0.0: []}
+        for _ in range(rounds):
+            for shadowing in (1.0, 0.0):
+                fur.pelt.sheen_shadowing = shadowing
+                times[shadowing].append(render(scene, 128, 4, EEVEE)[1])
+        ratio = np.median(np.array(times[1.0]) / np.array(times[0.0]))
+        print(f"5. {shells} shells: shadow-aware sheen renders in {ratio:.2f}x the time of the unshadowed emission "
+              f"sheen (median of {rounds} interleaved pairs, EEVEE 128 px, 4 samples)", flush=True)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="the demo at 160 px, one round of timings")
+    args = ap.parse_args(argv)
+    pelt = install()
+    size = 160 if args.quick else 480
+    path = demo_file(size)
+    engines_on_the_demo(path, size)
+    coverage_at_lod(demo_file(160), pelt, 160)
+    pixel_pattern(pelt)
+    sheen_in_shadow(pelt)
+    sheen_cost(pelt, 1 if args.quick else 3)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

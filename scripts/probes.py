@@ -1,0 +1,183 @@
+"""Break Pelt on purpose, one plausible bug at a time, and check that the tests meant to catch it fail.
+
+    python scripts/probes.py [NAME ...]        (make probes; a few minutes a probe, CI does not run it)
+
+Each probe copies the repository to a scratch folder (without its virtual environments), applies one
+textual change, runs the named tests there with this Python, and passes when they fail. A probe whose
+change no longer applies (the code moved) is reported as stale, which also fails the run.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Probe:
+    name: str
+    file: str
+    old: str
+    new: str
+    tests: tuple
+
+
+PROBES = [
+    # --- where hairs land and how they are drawn -----------------------------------------------------
+    Probe("hair half a texel off", "furgen/raster.py",
+          "            bx = np.floor(cx[s] - 0.5)\n            by = np.floor(cy[s] - 0.5)\n            dx = bx[:, None] + o + 0.5 - cx[s][:, None]",
+          "            bx = np.floor(cx[s] - 0.5)\n            by = np.floor(cy[s] - 0.5)\n            dx = bx[:, None] + o + 1.0 - cx[s][:, None]",
+          ("tests/test_furgen.py::test_a_hair_lands_where_it_is",)),
+    Probe("wide hair ramp half a texel thin", "furgen/raster.py",
+          "np.sqrt(np.maximum(r2 - 1.0 / 12.0, 0.0)) + 0.5", "np.sqrt(np.maximum(r2 - 1.0 / 12.0, 0.0))",
+          ("tests/test_furgen.py::test_wide_hair_has_the_disc_profile",)),
+    Probe("row blocks skip half", "furgen/raster.py",
+          "                for r0 in range(0, 2 * k, rows):", "                for r0 in range(0, k, rows):",
+          ("tests/test_furgen.py::test_wide_hair_has_the_disc_profile",)),
+    Probe("wide fin path skips half", "furgen/raster.py",
+          "        o = np.arange(-k + 1, k + 1)\n        step = max(1, _BLOCK // (2 * k))",
+          "        o = np.arange(-k + 1, k + 1) if k <= _BIG_RADIUS else np.arange(-k + 1, 1)\n        step = max(1, _BLOCK // (2 * k))",
+          ("tests/test_furgen.py::test_fin_strip_draws_a_hair_its_width",)),
+    Probe("secondary highlight sign", "furgen/lut.py",
+          "theta_l + theta_v - 2.0 * SECONDARY_SHIFT", "theta_l + theta_v + 2.0 * SECONDARY_SHIFT",
+          ("tests/test_furgen.py::test_lut_secondary_highlight_is_shifted_towards_the_root",)),
+    Probe("mean lean left in the textures", "furgen/strands.py",
+          "        shear=mean_lean(length, tilt, azimuth),", "        shear=np.zeros(2),",
+          ("tests/test_furgen.py::test_mean_lean_is_taken_out_of_the_textures_and_reported",)),
+    # --- which slice each shell shows -----------------------------------------------------------------
+    Probe("shell one slice low", "addon/geometry.py",
+          "    height = t.math(\"DIVIDE\", t.math(\"ADD\", sigma, 1.0), float(slices))",
+          "    height = t.math(\"DIVIDE\", sigma, float(slices))",
+          ("tests/test_geometry.py::test_each_shell_shows_its_own_slice",
+           "tests/test_materials.py::test_each_shell_shows_its_slice_in_the_render")),
+    Probe("material reads the slice above", "shaders/materials.py",
+          "    slice_index = t.math(\"SUBTRACT\", t.math(\"ROUND\", t.math(\"MULTIPLY\", height, float(slices))), 1.0)",
+          "    slice_index = t.math(\"ROUND\", t.math(\"MULTIPLY\", height, float(slices)))",
+          ("tests/test_materials.py::test_each_shell_shows_its_slice_in_the_render",)),
+    Probe("material reads the slice below", "shaders/materials.py",
+          "    slice_index = t.math(\"SUBTRACT\", t.math(\"ROUND\", t.math(\"MULTIPLY\", height, float(slices))), 1.0)",
+          "    slice_index = t.math(\"SUBTRACT\", t.math(\"ROUND\", t.math(\"MULTIPLY\", height, float(slices))), 2.0)",
+          ("tests/test_materials.py::test_each_shell_shows_its_slice_in_the_render",)),
+    Probe("shells drawn bottom up", "furgen/shells.py",
+          "        j = int(np.argmax(gap))       # argmax takes the first of equal gaps: the lower slice",
+          "        j = k",
+          ("tests/test_furgen.py::test_draw_order_is_nested_and_spreads_shells",
+           "tests/test_geometry.py::test_shells_sit_at_slice_heights_leaning_along_the_hair")),
+    Probe("weights uniform", "addon/geometry.py",
+          "    weight = t.math(\"MULTIPLY\", is_active, t.math(\"ADD\", t.math(\"MULTIPLY\", keep, gap), t.math(\"MULTIPLY\", inherit, below(\"pelt_gap\"))))",
+          "    weight = t.math(\"MULTIPLY\", is_active, t.math(\"DIVIDE\", float(slices), count))",
+          ("tests/test_geometry.py::test_each_shell_shows_its_own_slice",)),
+    Probe("shell coming in at full strength", "addon/geometry.py",
+          "    keep = t.math(\"SUBTRACT\", 1.0, t.math(\"MULTIPLY\", is_incoming, t.math(\"SUBTRACT\", 1.0, frac)))",
+          "    keep = 1.0",
+          ("tests/test_geometry.py::test_auto_shell_count_follows_camera_distance",
+           "tests/test_animation.py::test_no_shell_pops_as_the_count_changes")),
+    Probe("coverage compounded per texel", "shaders/materials.py",
+          "    rest = t.math(\"POWER\", t.math(\"MAXIMUM\", t.math(\"SUBTRACT\", 1.0, union), 1e-4), share)",
+          "    rest = t.math(\"POWER\", t.math(\"MAXIMUM\", t.math(\"SUBTRACT\", 1.0, coverage), 1e-4), t.math(\"MAXIMUM\", t.math(\"SUBTRACT\", weight, 1.0), 0.0))",
+          ("tests/test_materials.py::test_fewer_shells_keep_the_coats_coverage",)),
+    # --- lights and the sheen -------------------------------------------------------------------------
+    Probe("every light reads red", "shaders/materials.py",
+          "[(\"v\", \"OBJECT\", light, f\"data.color[{i}]\")]", "[(\"v\", \"OBJECT\", light, \"data.color[0]\")]",
+          ("tests/test_materials.py::test_lights_group_follows_each_light_with_simple_drivers",)),
+    Probe("hidden lights still shine", "shaders/materials.py",
+          "(\"h\", \"OBJECT\", light, \"hide_render\")], \"e * (1 - h)\")", "(\"h\", \"OBJECT\", light, \"hide_render\")], \"e\")",
+          ("tests/test_materials.py::test_lights_group_follows_each_light_with_simple_drivers",)),
+    Probe("sheen ignores shadows", "addon/props.py",
+          "sheen_shadowing: FloatProperty(name=\"Sheen in Shadow\", default=1.0,",
+          "sheen_shadowing: FloatProperty(name=\"Sheen in Shadow\", default=0.0,",
+          ("tests/test_materials.py::test_sheen_obeys_shadows",)),
+    Probe("filtered lookup texture", "shaders/materials.py",
+          "            tex = t.node(\"ShaderNodeTexImage\", image=lut_image, interpolation=\"Closest\", extension=\"EXTEND\")",
+          "            tex = t.node(\"ShaderNodeTexImage\", image=lut_image, interpolation=\"Linear\", extension=\"EXTEND\")",
+          ("tests/test_materials.py::test_no_pixel_pattern_in_eevee",)),
+    Probe("coat without a lookup texture of its own", "addon/fur.py",
+          "    s.lut = B.bake_lut(_label(fur), params.lut_size, s.shininess, existing=lut)",
+          "    s.lut = None if not M.scene_lights(scene) else B.bake_lut(_label(fur), params.lut_size, s.shininess, existing=lut)",
+          ("tests/test_materials.py::test_sheen_shows_whichever_comes_first",)),
+    Probe("interface rebuilt from scratch", "shaders/nodetree.py",
+          "    if have != want:\n        tree.interface.clear()", "    if True:\n        tree.interface.clear()",
+          ("tests/test_materials.py::test_sheen_shows_whichever_comes_first",)),
+    Probe("Cycles too few bounces", "addon/fur.py", "    need = 2 * shells + 16", "    need = shells + 8",
+          ("tests/test_materials.py::test_cycles_gets_enough_transparent_bounces",
+           "tests/test_materials.py::test_fewer_shells_keep_the_coats_coverage")),
+    Probe("Cycles shades fins like EEVEE does", "shaders/materials.py",
+          "    shell = t.math(\"SUBTRACT\", 1.0, I[\"Is Fin\"])", "    shell = 1.0",
+          ("tests/test_materials.py::test_eevee_and_cycles_agree_in_linear_light",)),
+    # --- per-area control -----------------------------------------------------------------------------
+    Probe("length map only masks", "addon/geometry.py",
+          "t.vmath(\"SCALE\", lean, scale=t.math(\"MULTIPLY\", I[\"Height\"], length))",
+          "t.vmath(\"SCALE\", lean, scale=I[\"Height\"])",
+          ("tests/test_geometry.py::test_length_map_scales_the_height",)),
+    # --- datablocks -----------------------------------------------------------------------------------
+    Probe("stale images kept", "addon/fur.py",
+          "    check_cycles_bounces(context.scene, fur)\n    _drop_orphans(before)",
+          "    check_cycles_bounces(context.scene, fur)",
+          ("tests/test_geometry.py::test_resizing_a_coat_leaves_no_stale_images",)),
+    Probe("shared datablocks edited in place", "addon/fur.py",
+          "    return any(item in owned(o) for o in holders() if o != fur)", "    return False",
+          ("tests/test_geometry.py::test_identical_coats_share_and_part_when_one_changes",
+           "tests/test_geometry.py::test_sharing_never_depends_on_names")),
+    Probe("images not packed", "addon/bake.py", "    im.update()\n    im.pack()", "    im.update()",
+          ("tests/test_geometry.py::test_coat_renders_the_same_without_pelt_installed",)),
+    # --- a coat that animates cleanly -----------------------------------------------------------------
+    Probe("renders adapt per frame", "addon/props.py",
+          "items=STABLE_MODES, default=\"RENDERS\"", "items=STABLE_MODES, default=\"OFF\"",
+          ("tests/test_geometry.py::test_stable_topology_over_a_camera_move_in_renders",
+           "tests/test_geometry.py::test_stable_topology_under_an_armature",
+           "tests/test_animation.py::test_motion_blur_follows_the_skin")),
+    Probe("stable count a fixed maximum", "addon/fur.py",
+          "        count = furgen.stable_count(needs[f.name], _baked_slices(f)) if needs[f.name] else 0",
+          "        count = _baked_slices(f)",
+          ("tests/test_geometry.py::test_stable_topology_over_a_camera_move_in_renders",)),
+    Probe("shot never re-measured", "addon/handlers.py",
+          "    if stale:\n        fur.scan_shot(scene, stale)", "    if False:\n        fur.scan_shot(scene, stale)",
+          ("tests/test_geometry.py::test_stable_count_follows_shot_changes",)),
+    # --- the README ---------------------------------------------------------------------------------
+    Probe("README script without the enable line", "README.md",
+          "addon_utils.enable(\"bl_ext.user_default.pelt\", default_set=True)   # the bpy module starts with it off\n", "",
+          ("tests/test_readme.py",)),
+]
+
+
+def run_probe(probe: Probe) -> tuple[str, float]:
+    scratch = Path(tempfile.mkdtemp(prefix="pelt-probe-"))
+    start = time.perf_counter()
+    try:
+        shutil.copytree(ROOT, scratch / "pelt", ignore=shutil.ignore_patterns(".venv", ".venv-*", ".git", "dist", "out", "__pycache__"))
+        target = scratch / "pelt" / probe.file
+        text = target.read_text(encoding="utf-8")
+        if text.count(probe.old) != 1:
+            return "stale (the code it breaks has moved)", 0.0
+        target.write_text(text.replace(probe.old, probe.new), encoding="utf-8")
+        r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *probe.tests],
+                           cwd=scratch / "pelt", capture_output=True, text=True, timeout=3600)
+        caught = r.returncode == 1   # tests failed (2 and up: the run itself broke, which catches nothing)
+        return ("caught" if caught else f"MISSED (pytest exit {r.returncode})"), time.perf_counter() - start
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def main(argv):
+    chosen = [p for p in PROBES if not argv or p.name in argv]
+    if argv and len(chosen) != len(argv):
+        print(f"probes: unknown names; have {[p.name for p in PROBES]}", file=sys.stderr)
+        return 2
+    bad = 0
+    for probe in chosen:
+        verdict, seconds = run_probe(probe)
+        bad += verdict != "caught"
+        print(f"{verdict:40s} {seconds:6.0f} s  {probe.name}  ({', '.join(t.split('::')[-1] for t in probe.tests)})", flush=True)
+    print(f"probes: {len(chosen) - bad} of {len(chosen)} caught")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

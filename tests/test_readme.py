@@ -1,0 +1,178 @@
+"""Every command the README shows runs, as written, in a fresh process, on this test run's Blender line.
+
+Allowed substitutions: a smaller resolution, fewer samples and frames, and a temporary output folder
+(``out/`` becomes one). The 4.5 line uses the README's selector: ``LINE=4.5`` on make, ``.venv-4.5/``
+for ``.venv/``. ``make test`` (and its per-line targets) is what CI runs (.ci/run), not a test. There is
+no ``blender`` binary here: its commands run their closest equivalent, said in each runner.
+"""
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT
+
+LINE = None
+
+
+def line():
+    import bpy
+    return "5.0" if bpy.app.version >= (5, 0, 0) else "4.5"
+
+
+def venv():
+    return ROOT / (".venv" if line() == "5.0" else f".venv-{line()}")
+
+
+def readme():
+    return (ROOT / "README.md").read_text(encoding="utf-8")
+
+
+def sh_commands():
+    blocks = re.findall(r"```sh\n(.*?)```", readme(), flags=re.S)
+    return [ln.strip() for b in blocks for ln in b.splitlines() if ln.strip() and not ln.strip().startswith("#")]
+
+
+def python_example():
+    return re.search(r"```python\n(.*?)```", readme(), flags=re.S).group(1)
+
+
+def on_this_line(cmd):
+    """A README command is for the 4.5 line when it names it, else for 5.0."""
+    mine = "LINE=4.5" in cmd or ".venv-4.5/" in cmd
+    return mine == (line() == "4.5")
+
+
+def run(cmd, tmp, timeout=900, env=None):
+    """Run a shell command from the repository root with out/ moved to a temporary folder."""
+    cmd = cmd.replace("out/", f"{tmp}/")
+    full_env = dict(os.environ, **(env or {}))
+    full_env.pop("BLENDER_USER_RESOURCES", None)   # the README's commands set their own
+    r = subprocess.run(["bash", "-c", cmd], cwd=ROOT, capture_output=True, text=True, timeout=timeout, env=full_env)
+    assert r.returncode == 0, f"{cmd}\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+    return r
+
+
+SMALL = "--resolution 48 --samples 1"
+
+
+def run_make_demo(cmd, tmp):
+    out = tmp / "demo"
+    run(f'{cmd} DEMO_ARGS="{SMALL} --out {out}"', tmp)
+    assert (out / "bear.png").exists() and (out / "bear.blend").exists()
+
+
+def run_make_build(cmd, tmp):
+    r = run(cmd, tmp)
+    assert re.search(r"pelt-[\d.]+\.zip", r.stdout), r.stdout
+
+
+def run_make_install(cmd, tmp):
+    run(f"{cmd} USER_DIR={tmp}/blender-user", tmp)   # into the temporary folder, not out/
+    assert (tmp / "blender-user" / "extensions" / "user_default" / "pelt" / "blender_manifest.toml").exists()
+
+
+def run_my_fur_script(cmd, tmp):
+    # the README's example saved as my_fur_script.py, run in a fresh process where `make install` put
+    # Pelt (its render written to the temporary folder, smaller)
+    run(f"make install LINE={line()} USER_DIR=out/blender-user", tmp)
+    code = python_example().replace("/tmp/sheep.png", str(tmp / "sheep.png"))
+    code = re.sub(r"resolution_y = \d+", "resolution_y = 48", code)
+    code = re.sub(r"taa_render_samples = \d+", "taa_render_samples = 2", code)
+    (ROOT / "my_fur_script.py").write_text(code, encoding="utf-8")
+    try:
+        if cmd.startswith("blender "):
+            # no blender binary here: the same script through the bpy module, the same user folder
+            cmd = f"BLENDER_USER_RESOURCES=out/blender-user {venv()}/bin/python my_fur_script.py"
+        run(cmd.replace(".venv/", f"{venv().name}/"), tmp)
+    finally:
+        (ROOT / "my_fur_script.py").unlink()
+    assert (tmp / "sheep.png").exists()
+
+
+def run_blender_install_file(cmd, tmp):
+    # no blender binary: Blender's own `--command extension` handler (it ships in the wheel) parses the
+    # README's arguments and installs; this process must then have Pelt enabled
+    args = cmd.split("--command extension", 1)[1].split()
+    zip_rel = next(a for a in args if a.endswith(".zip"))
+    run(f"make build LINE={line()}", tmp)
+    code = (
+        "import sys, bpy, addon_utils\n"
+        "from bl_pkg import bl_extension_cli as cli\n"
+        f"code = cli.cli_extension_handler({args!r})\n"
+        "assert code == 0, code\n"
+        "assert 'bl_ext.user_default.pelt' in bpy.context.preferences.addons, 'not enabled'\n"
+        "assert hasattr(bpy.ops.pelt, 'add_fur')\n")
+    addons = next(ROOT.glob(f"{venv().name}/lib/python*/site-packages/bpy/*/scripts/addons_core"))
+    run(f"BLENDER_USER_RESOURCES={tmp}/user PYTHONPATH={addons} {venv()}/bin/python -c {sh_quote(code)}", tmp)
+    assert (ROOT / zip_rel).exists()
+
+
+def sh_quote(s):
+    return "'" + s.replace("'", "'\\''") + "'"
+
+
+def run_furgen(cmd, tmp):
+    run(cmd.replace(".venv/", f"{venv().name}/"), tmp)
+    assert (tmp / "fur" / "shell_031.png").exists() and (tmp / "fur" / "params.json").exists()
+
+
+def run_demo_script(cmd, tmp):
+    if cmd.startswith("blender "):
+        # no blender binary: the same script with the same `--` arguments through the bpy module
+        cmd = f"{venv()}/bin/python scripts/demo.py " + cmd.split("scripts/demo.py", 1)[1]
+    cmd = cmd.replace(".venv/", f"{venv().name}/")
+    cmd = re.sub(r"--resolution \d+", "--resolution 40", cmd)
+    cmd = re.sub(r"--frames \d+", "--frames 2", cmd)
+    cmd += " --samples 1" + ("" if "--out" in cmd else f" --out {tmp}/demo")
+    run(cmd, tmp)
+    assert list(tmp.rglob("bear*.png"))
+
+
+def ci_runs_it(cmd, tmp):
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "make test" in ci
+
+
+RUNNERS = [   # (pattern, runner): every README command must match one
+    (r"make (test|test-5\.0|test-4\.5)( LINE=4\.5)?$", ci_runs_it),
+    (r"make demo( LINE=4\.5)?$", run_make_demo),
+    (r"make build( LINE=4\.5)?$", run_make_build),
+    (r"make install( LINE=4\.5)?$", run_make_install),
+    (r"blender --command extension install-file -r user_default -e dist/pelt-[\d.]+\.zip$", run_blender_install_file),
+    (r"(BLENDER_USER_RESOURCES=out/blender-user \.venv(-4\.5)?/bin/python|blender -b --python) my_fur_script\.py$", run_my_fur_script),
+    (r"\.venv(-4\.5)?/bin/python -m furgen --preset bear --out out/fur$", run_furgen),
+    (r"(blender -b --python scripts/demo\.py --|\.venv(-4\.5)?/bin/python scripts/demo\.py) .*$", run_demo_script),
+]
+
+
+def runner_for(cmd):
+    return next((fn for pattern, fn in RUNNERS if re.fullmatch(pattern, cmd)), None)
+
+
+def test_every_readme_command_has_a_runner():
+    commands = sh_commands()
+    assert commands[:2] == ["make demo", "make test"]
+    missing = [c for c in commands if runner_for(c) is None]
+    assert not missing, f"README commands no test runs: {missing}"
+
+
+def this_lines_commands():
+    """The README's commands for this run's Blender line (the other line's run covers the others)."""
+    return [c for c in sh_commands() if on_this_line(c)]
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("cmd", this_lines_commands())
+def test_readme_command_runs_as_written(cmd, tmp_path):
+    runner_for(cmd)(cmd, tmp_path)
+
+
+def test_readme_example_script_is_short_and_enables_pelt():
+    code = python_example()
+    assert len(code.strip().splitlines()) <= 14
+    assert 'addon_utils.enable("bl_ext.user_default.pelt", default_set=True)' in code
