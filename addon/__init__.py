@@ -16,9 +16,11 @@ def register():
     props.register_properties()
     handlers.register_handlers()
     bpy.types.VIEW3D_MT_object.append(_menu)
+    bpy.types.TOPBAR_MT_file_export.append(operators.menu_export)
 
 
 def unregister():
+    bpy.types.TOPBAR_MT_file_export.remove(operators.menu_export)
     bpy.types.VIEW3D_MT_object.remove(_menu)
     handlers.unregister_handlers()
     props.unregister_properties()

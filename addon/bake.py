@@ -83,3 +83,21 @@ def bake_lut(label: str, size: int, shininess: float, existing=None):
 
 def image_bytes(im) -> int:
     return im.size[0] * im.size[1] * (16 if im.is_float else 4)
+
+
+def save_data_png(im, filepath):
+    """Write ``im``'s pixels (data in [0, 1], not colour) to an 8-bit PNG exactly as numbers, without
+    touching ``im``. Not OpenEXR: Blender's float-image save colour-manages the values on the way out."""
+    out = bpy.data.images.new("Pelt Save", im.size[0], im.size[1], alpha=True)
+    try:
+        out.colorspace_settings.name = "Non-Color"   # before the pixels: changing it reloads the buffer
+        out.alpha_mode = "CHANNEL_PACKED"
+        out.filepath_raw = filepath
+        out.file_format = "PNG"
+        px = np.empty(im.size[0] * im.size[1] * 4, np.float32)
+        im.pixels.foreach_get(px)
+        out.pixels.foreach_set(np.clip(px, 0.0, 1.0))
+        out.update()
+        out.save()
+    finally:
+        bpy.data.images.remove(out)

@@ -21,9 +21,11 @@ from ..shaders import materials as M
 from ..shaders.nodetree import add_driver
 from . import bake as B
 from . import geometry as G
+from . import gltf as GLTF
 
 DEFAULT_VERTEX_LIMIT = 20_000_000
 BAKED = "pelt_baked"   # ID property on an object that was a coat and was baked to a plain mesh
+CURVES = "pelt_curves"   # ID property on a hair-curves object converted from a coat
 
 
 class PeltError(ValueError):
@@ -126,8 +128,10 @@ def lut_key(fur) -> str:
 # --- what a coat holds ----------------------------------------------------------------------------
 
 def holders():
-    """Objects whose settings point to Pelt datablocks: live coats and coats baked to meshes."""
-    return [o for o in bpy.data.objects if o.type == "MESH" and (o.pelt.is_fur or BAKED in o)]
+    """Objects whose settings point to Pelt datablocks: live coats, coats baked to meshes, and coats
+    converted to hair curves."""
+    return [o for o in bpy.data.objects
+            if o.type == "MESH" and (o.pelt.is_fur or BAKED in o) or o.type == "CURVES" and CURVES in o]
 
 
 def textures_of(fur):
@@ -631,12 +635,22 @@ def refresh_lights(scene):
     return changed, len(furs)
 
 
-def bake_to_mesh(context, fur):
+def bake_to_mesh(context, fur, export_ready=False):
     """Replace the live coat by a plain mesh of its evaluated geometry (UVs, attributes, materials kept).
-    The baked object keeps pointing to its datablocks, so live coats never rewrite them in place."""
+    The baked object keeps pointing to its datablocks, so live coats never rewrite them in place.
+    ``export_ready``: one image and Principled material per drawn shell and for the fins instead, that
+    glTF carries (addon.gltf). Returns the mesh and, for an export-ready bake, what it costs."""
     dg = context.evaluated_depsgraph_get()
     evaluated = fur.evaluated_get(dg)
     mesh = bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=True, depsgraph=dg)
+    stats = None
+    if export_ready:
+        if fur.pelt.color_image is None or fur.pelt.fin_image is None or not fur.pelt.shell_images:
+            bpy.data.meshes.remove(mesh)
+            raise PeltError(f"'{fur.name}' has no baked textures to export; use Rebuild Fur first")
+        stats = GLTF.make_export_ready(fur, mesh)
+        bpy.data.meshes.remove(mesh)
+        mesh = stats["mesh"]
     old = fur.data
     modifier = fur.modifiers["Pelt"]
     fur.driver_remove(G.input_path(modifier, "Focal Pixels"))
@@ -648,9 +662,63 @@ def bake_to_mesh(context, fur):
         bpy.data.meshes.remove(old)
     if A.UV in mesh.uv_layers:   # the UV map exporters (glTF) take
         mesh.uv_layers.active = mesh.uv_layers[A.UV]
-    fur.pelt.wrapper = None
-    fur.pelt.is_fur = False
+    before = owned(fur)
+    s = fur.pelt
+    if export_ready:   # the baked object now holds exactly what it draws, and the lookup texture
+        s.shell_images.clear()
+        for im in stats["shell_images"]:
+            s.shell_images.add().image = im
+        s.shell_materials.clear()
+        for m in stats["shell_materials"]:
+            s.shell_materials.add().material = m
+        s.fin_image, s.fin_material = stats["fin_image"], stats["fin_material"]
+        s.color_image = None
+        s.lights = None
+    s.wrapper = None
+    s.is_fur = False
     fur[BAKED] = True
-    if wrapper is not None:
-        _drop_orphans([wrapper])
-    return mesh
+    _drop_orphans(before + ([wrapper] if wrapper is not None else []))
+    return mesh, stats
+
+
+def export_gltf(context, fur, filepath, include_surface=True) -> dict:
+    """Write ``fur`` (and its surface) to a binary glTF at ``filepath`` through Blender's exporter, baked
+    for export on a temporary copy, so the scene is left as it was; the lookup texture goes beside it
+    as ``<name>_lut.png`` (8-bit data) for an engine's sheen. Returns the bake's costs and the paths written."""
+    import os
+    path = os.path.splitext(filepath)[0]
+    copy = fur.copy()
+    context.scene.collection.objects.link(copy)
+    selected = list(context.selected_objects)
+    active = context.view_layer.objects.active
+    name = fur.name
+    fur.name = "Pelt exporting"   # the copy goes out under the coat's own name (names are cosmetic here)
+    copy.name = name
+    try:
+        mesh, stats = bake_to_mesh(context, copy, export_ready=True)
+        for o in selected:
+            o.select_set(False)
+        copy.select_set(True)
+        if include_surface and fur.pelt.surface is not None:
+            fur.pelt.surface.select_set(True)
+        context.view_layer.objects.active = copy
+        result = bpy.ops.export_scene.gltf(filepath=path + ".glb", export_format="GLB", use_selection=True,
+                                           export_attributes=True, export_extras=True)
+        if result != {"FINISHED"}:
+            raise PeltError(f"Blender's glTF exporter could not write {path}.glb")
+        lut_path = path + "_lut.png"
+        if fur.pelt.lut is not None:
+            B.save_data_png(fur.pelt.lut, lut_path)
+    finally:
+        items = owned(copy) if copy.name in bpy.data.objects else []
+        data = copy.data
+        bpy.data.objects.remove(copy)
+        if data is not None and data.users == 0:
+            bpy.data.meshes.remove(data)
+        _drop_orphans(items)
+        fur.name = name
+        for o in bpy.context.view_layer.objects:
+            o.select_set(o in selected)
+        context.view_layer.objects.active = active
+    stats = {k: v for k, v in stats.items() if k in ("textures", "texture_bytes", "draw_calls")}
+    return dict(stats, glb=path + ".glb", lut=lut_path if fur.pelt.lut is not None else None)

@@ -1,7 +1,8 @@
 """Operators: add, rebuild, remove and bake fur. Expected problems are reported, never raised."""
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy_extras.io_utils import ExportHelper
 
 from . import fur as F
 from .props import ROOT_PACKAGE, _presets
@@ -118,14 +119,29 @@ class PELT_OT_remove_fur(_OnCoat, bpy.types.Operator):
 
 
 class PELT_OT_bake_to_mesh(_OnCoat, bpy.types.Operator):
-    """Turn the active coat into a plain mesh (for export), keeping UVs, attributes and materials"""
+    """Turn the active coat into a plain mesh, keeping UVs, attributes and materials (or, For Export,
+    materials that glTF carries)"""
 
     bl_idname = "pelt.bake_to_mesh"
     bl_label = "Bake Fur to Mesh"
 
+    export_ready: BoolProperty(
+        name="For Export (glTF)",
+        description="One image and Principled BSDF material per drawn shell and for the fins (alpha mode Blend), "
+                    "which Blender's glTF exporter carries to game engines; the sheen becomes its average colour",
+        default=False)
+
     def execute(self, context):
-        mesh = F.bake_to_mesh(context, _coat(context))
-        self.report({"INFO"}, f"Pelt: baked {len(mesh.vertices):,} vertices")
+        try:
+            mesh, stats = F.bake_to_mesh(context, _coat(context), export_ready=self.export_ready)
+        except ValueError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        text = f"Pelt: baked {len(mesh.vertices):,} vertices"
+        if stats:
+            text += (f"; {stats['textures']} textures ({stats['texture_bytes'] / 2**20:.1f} MiB before mip maps), "
+                     f"{stats['draw_calls']} draw calls")
+        self.report({"INFO"}, text)
         return {"FINISHED"}
 
 
@@ -165,5 +181,53 @@ class PELT_OT_update_shot(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class PELT_OT_convert_to_curves(_OnCoat, bpy.types.Operator):
+    """Make the coat's own strands as hair curves bound to the surface (the reference the shells
+    approximate, and for close-ups): same roots, lengths, thickness, lean and curl"""
+
+    bl_idname = "pelt.convert_to_curves"
+    bl_label = "Convert to Curves"
+
+    segments: IntProperty(name="Segments", description="Segments along each strand", default=8, min=1, max=64)
+    limit: IntProperty(name="Curve Limit", description="Refuse coats that would make more curves than this",
+                       default=2_000_000, min=1)
+
+    def execute(self, context):
+        from . import curves as CV
+        try:
+            obj, data = CV.convert(context, _coat(context), limit=self.limit, segments=self.segments)
+        except ValueError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Pelt: {len(data['points']):,} curves in '{obj.name}'")
+        return {"FINISHED"}
+
+
+class PELT_OT_export_gltf(_OnCoat, bpy.types.Operator, ExportHelper):
+    """Write the active coat and its surface to a binary glTF (baked for export on a copy: the scene is
+    left as it was), with the coat's lookup texture beside it for an engine's sheen"""
+
+    bl_idname = "pelt.export_gltf"
+    bl_label = "Export Fur (glTF)"
+    bl_options = {"REGISTER"}   # the scene is left as it was: nothing to undo
+    filename_ext = ".glb"
+    filter_glob: StringProperty(default="*.glb", options={"HIDDEN"})
+    include_surface: BoolProperty(name="Include Surface", description="Export the mesh the fur grows on too", default=True)
+
+    def execute(self, context):
+        try:
+            stats = F.export_gltf(context, _coat(context), self.filepath, include_surface=self.include_surface)
+        except ValueError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Pelt: wrote {stats['glb']} ({stats['textures']} textures, "
+                              f"{stats['texture_bytes'] / 2**20:.1f} MiB, {stats['draw_calls']} draw calls)")
+        return {"FINISHED"}
+
+
+def menu_export(self, context):
+    self.layout.operator(PELT_OT_export_gltf.bl_idname, text="Pelt Fur (.glb)")
+
+
 CLASSES = (PELT_OT_add_fur, PELT_OT_rebuild, PELT_OT_remove_fur, PELT_OT_bake_to_mesh, PELT_OT_refresh_lights,
-           PELT_OT_update_shot)
+           PELT_OT_update_shot, PELT_OT_convert_to_curves, PELT_OT_export_gltf)

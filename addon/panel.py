@@ -53,6 +53,8 @@ class PELT_PT_fur(bpy.types.Panel):
         row = layout.row()
         row.operator("pelt.rebuild", icon="FILE_REFRESH")
         row.operator("pelt.bake_to_mesh")
+        row.operator("pelt.bake_to_mesh", text="Bake for glTF").export_ready = True
+        layout.operator("pelt.convert_to_curves", icon="CURVES")
         row.operator("pelt.remove_fur", icon="X")
 
 

@@ -5,8 +5,9 @@
 1. The demo's bear in both engines (480 px; --quick 160): mean linear colour of the fur, brightness and
    coverage of the fringe beyond the bare body, as EEVEE / Cycles ratios.
 2. Level of detail: the bear's coverage at 8 and 4 of its 32 slices against all 32, in each engine.
-3. The pixel pattern: the strongest 2- or 4-pixel period of the fur's high-passed spectrum (peak over
-   median) with Pelt's hand-filtered lookup taps, and with the filtered image node they replaced.
+3. The pixel pattern on the demo's bear: the strongest 2- or 4-pixel period of the fur's high-passed
+   spectrum (peak over median) with Pelt's hand-filtered lookup taps, and with the filtered image node
+   they replaced.
 4. The sheen in a cast shadow (and where lit), against the unshadowed sheen, in each engine.
 5. Cost of the shadow-aware sheen on 32 and 64 dithered shells (EEVEE, 128 px): render time against the
    unshadowed emission sheen, interleaved, as a median ratio.
@@ -15,18 +16,16 @@
 from __future__ import annotations
 
 import argparse
-import glob
 import math
 import os
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="pelt-bench-"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))   # the tests' scene helpers
+from benchmarks.common import demo_file as run_demo, install  # noqa: E402  (sets the user folder before bpy)
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
@@ -35,14 +34,6 @@ from benchmarks import metrics  # noqa: E402
 
 EEVEE = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
 
-
-def install():
-    import importlib
-    tool = next(f for p in sys.path for f in glob.glob(os.path.join(p, "bpy", "*", "scripts", "addons_core", "bl_pkg", "cli", "blender_ext.py")))
-    dist = Path(tempfile.mkdtemp())
-    subprocess.run([sys.executable, tool, "build", "--source-dir", str(ROOT), "--output-dir", str(dist)], check=True, capture_output=True)
-    bpy.ops.extensions.package_install_files(filepath=str(next(dist.glob("*.zip"))), repo="user_default", enable_on_install=True)
-    return importlib.import_module("bl_ext.user_default.pelt")
 
 
 def render(scene, size, samples, engine):
@@ -70,10 +61,7 @@ def render(scene, size, samples, engine):
 
 
 def demo_file(size):
-    out = Path(tempfile.mkdtemp(prefix="pelt-demo-"))
-    subprocess.run([sys.executable, str(ROOT / "scripts" / "demo.py"), "--resolution", str(size), "--samples", "1",
-                    "--transparent", "--out", str(out)], check=True, capture_output=True)
-    return str(out / "bear.blend")
+    return run_demo("--resolution", str(size), "--samples", "1", "--transparent")
 
 
 def open_demo(path):
@@ -123,44 +111,48 @@ def coverage_at_lod(path, pelt, size):
 
 
 def furry_sphere(pelt, shells=16, fins=False, angle=-30.0):
+    from helpers import bare_stage, skin_sphere
     bpy.ops.wm.read_factory_settings(use_empty=False)
     import addon_utils
     addon_utils.enable("bl_ext.user_default.pelt", default_set=True)
-    scene = bpy.context.scene
-    for o in list(bpy.data.objects):
-        if o.type in ("MESH", "LIGHT"):
-            bpy.data.objects.remove(o)
-    cam = scene.camera
-    cam.location, cam.rotation_euler = (0, -4.0, 0), (math.pi / 2, 0, 0)
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16)
-    s = bpy.context.active_object
-    bpy.ops.object.shade_smooth()
-    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
-    scene.collection.objects.link(sun)
-    sun.data.energy = 4.0
-    sun.rotation_euler = (math.radians(70), 0, math.radians(angle))
+    scene, sun = bare_stage(energy=4.0, sun_rotation=(70.0, 0.0, angle), camera=((0, -4.0, 0), (90.0, 0, 0)))
+    s = skin_sphere()
     bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=shells, auto_shells=False, fins=fins)
     fur = pelt.addon.fur.coat_of(s)
     fur.visible_shadow = False
-    scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (0, 0, 0, 1)
     return scene, s, fur, sun
 
 
-def pixel_pattern(pelt):
+def pixel_pattern(pelt, size, samples):
+    """The demo's bear in EEVEE with Pelt's hand-filtered taps, and with the one filtered image node
+    they replaced (patched in before the coat is made)."""
+    from helpers import demo_bear
+    materials = pelt.shaders.materials
+    taps = materials._lut_bilinear
+
+    def filtered(t, lut_image, u, v):
+        uv = t.node("ShaderNodeCombineXYZ")
+        t.link(t.math("MULTIPLY_ADD", u, 0.5, 0.5), uv.inputs["X"])
+        t.link(t.math("MULTIPLY_ADD", v, 0.5, 0.5), uv.inputs["Y"])
+        tex = t.node("ShaderNodeTexImage", image=lut_image, interpolation="Linear", extension="EXTEND")
+        t.link(uv.outputs[0], tex.inputs["Vector"])
+        return tex.outputs["Color"]
+
     ratios = {}
-    for variant in ("taps", "filtered"):
-        scene, s, fur, sun = furry_sphere(pelt)
-        if variant == "filtered":   # what the taps replaced: one filtered image node a light
-            group = fur.pelt.lights
-            for node in [n for n in group.nodes if n.bl_idname == "ShaderNodeTexImage"]:
-                node.interpolation = "Linear"
-        img, _ = render(scene, 160, 8, EEVEE)
-        mask = np.zeros((160, 160), bool)
-        mask[55:105, 55:105] = True
+    for name, lookup in (("taps", taps), ("filtered", filtered)):
+        materials._lut_bilinear = lookup
+        try:
+            scene, *_ = demo_bear(pelt, "--resolution", str(size), "--samples", str(samples))
+        finally:
+            materials._lut_bilinear = taps
+        bpy.data.objects["Bear Fur"].visible_shadow = False
+        img, _ = render(scene, size, samples, EEVEE)
+        mask = np.zeros((size, size), bool)
+        mask[size * 35 // 100:size * 65 // 100, size * 35 // 100:size * 65 // 100] = True   # the body
         _, _, (periods, r) = metrics.stripe_spectrum(img[::-1], mask)
         grid = (np.abs(periods - 2.0) < 0.15) | (np.abs(periods - 4.0) < 0.25)
-        ratios[variant] = r[grid].max()
-    print(f"3. pixel pattern, strongest 2/4-px peak over median (EEVEE, 160 px, 8 samples): "
+        ratios[name] = r[grid].max()
+    print(f"3. pixel pattern on the demo, strongest 2/4-px peak over median (EEVEE, {size} px, {samples} samples): "
           f"taps {ratios['taps']:.2f}, filtered image node {ratios['filtered']:.2f}", flush=True)
 
 
@@ -224,7 +216,7 @@ def main(argv=None):
     path = demo_file(size)
     engines_on_the_demo(path, size)
     coverage_at_lod(demo_file(160), pelt, 160)
-    pixel_pattern(pelt)
+    pixel_pattern(pelt, size, 16)
     sheen_in_shadow(pelt)
     sheen_cost(pelt, 1 if args.quick else 3)
     return 0

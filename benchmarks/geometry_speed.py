@@ -11,29 +11,19 @@
 """
 
 import argparse
-import glob
 import math
 import os
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="pelt-bench-"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from benchmarks.common import install  # noqa: E402  (sets the user folder before bpy)
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
-
-def install():
-    import importlib
-    tool = next(f for p in sys.path for f in glob.glob(os.path.join(p, "bpy", "*", "scripts", "addons_core", "bl_pkg", "cli", "blender_ext.py")))
-    dist = Path(tempfile.mkdtemp())
-    subprocess.run([sys.executable, tool, "build", "--source-dir", str(ROOT), "--output-dir", str(dist)], check=True, capture_output=True)
-    bpy.ops.extensions.package_install_files(filepath=str(next(dist.glob("*.zip"))), repo="user_default", enable_on_install=True)
-    return importlib.import_module("bl_ext.user_default.pelt")
 
 
 def evaluate(obj, repeat=3):

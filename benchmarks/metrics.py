@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["luminance", "box_blur", "stripe_spectrum", "iou", "tile_changes", "downsample", "masked_mean"]
+__all__ = ["luminance", "box_blur", "stripe_spectrum", "iou", "tile_changes", "downsample", "masked_mean", "ssim"]
 
 
 def luminance(rgb: np.ndarray) -> np.ndarray:
@@ -74,3 +74,30 @@ def downsample(img: np.ndarray, factor: int = 2) -> np.ndarray:
 def masked_mean(img: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Mean RGB over the mask's pixels."""
     return img[..., :3][mask].mean(axis=0)
+
+
+def _gauss_blur(img: np.ndarray, sigma: float = 1.5, radius: int = 5) -> np.ndarray:
+    """Separable Gaussian filter (window 2 radius + 1), edges repeated."""
+    from numpy.lib.stride_tricks import sliding_window_view
+    x = np.arange(-radius, radius + 1, dtype=np.float64)
+    w = np.exp(-0.5 * (x / sigma) ** 2)
+    w /= w.sum()
+    pad = np.pad(img, radius, mode="edge")
+    rows = sliding_window_view(pad, 2 * radius + 1, axis=1) @ w          # (H + 2r, W)
+    return sliding_window_view(rows, 2 * radius + 1, axis=0) @ w          # (H, W)
+
+
+def ssim(a: np.ndarray, b: np.ndarray, data_range: float = 1.0, mask: np.ndarray | None = None) -> float:
+    """Mean structural similarity of two greyscale images (Wang, Bovik, Sheikh & Simoncelli 2004):
+    Gaussian window sigma 1.5 (11 taps), K1 = 0.01, K2 = 0.03, averaged over ``mask`` (default all)."""
+    a = np.asarray(a, np.float64)
+    b = np.asarray(b, np.float64)
+    if a.shape != b.shape or a.ndim != 2:
+        raise ValueError(f"ssim needs two greyscale images of one shape, got {a.shape} and {b.shape}")
+    c1, c2 = (0.01 * data_range) ** 2, (0.03 * data_range) ** 2
+    mu_a, mu_b = _gauss_blur(a), _gauss_blur(b)
+    var_a = _gauss_blur(a * a) - mu_a ** 2
+    var_b = _gauss_blur(b * b) - mu_b ** 2
+    cov = _gauss_blur(a * b) - mu_a * mu_b
+    s = ((2 * mu_a * mu_b + c1) * (2 * cov + c2)) / ((mu_a ** 2 + mu_b ** 2 + c1) * (var_a + var_b + c2))
+    return float(s.mean() if mask is None else s[mask].mean())

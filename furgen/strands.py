@@ -56,6 +56,10 @@ class Strands:
     def __len__(self):
         return len(self.length)
 
+    def take(self, indices) -> "Strands":
+        """The strands at ``indices`` (repeats allowed), with the same tile and shear."""
+        return _take(self, np.asarray(indices))
+
     @property
     def reach(self) -> np.ndarray:
         """Height of each tip above the skin."""

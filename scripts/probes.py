@@ -95,8 +95,14 @@ PROBES = [
           "sheen_shadowing: FloatProperty(name=\"Sheen in Shadow\", default=0.0,",
           ("tests/test_materials.py::test_sheen_obeys_shadows",)),
     Probe("filtered lookup texture", "shaders/materials.py",
-          "            tex = t.node(\"ShaderNodeTexImage\", image=lut_image, interpolation=\"Closest\", extension=\"EXTEND\")",
-          "            tex = t.node(\"ShaderNodeTexImage\", image=lut_image, interpolation=\"Linear\", extension=\"EXTEND\")",
+          "    size = float(lut_image.size[0])\n",
+          "    size = float(lut_image.size[0])\n"       # one filtered tap at the continuous coordinate
+          "    uv = t.node(\"ShaderNodeCombineXYZ\")\n"
+          "    t.link(t.math(\"MULTIPLY_ADD\", u, 0.5, 0.5), uv.inputs[\"X\"])\n"
+          "    t.link(t.math(\"MULTIPLY_ADD\", v, 0.5, 0.5), uv.inputs[\"Y\"])\n"
+          "    tex = t.node(\"ShaderNodeTexImage\", image=lut_image, interpolation=\"Linear\", extension=\"EXTEND\")\n"
+          "    t.link(uv.outputs[0], tex.inputs[\"Vector\"])\n"
+          "    return tex.outputs[\"Color\"]\n",
           ("tests/test_materials.py::test_no_pixel_pattern_in_eevee",)),
     Probe("coat without a lookup texture of its own", "addon/fur.py",
           "    s.lut = B.bake_lut(_label(fur), params.lut_size, s.shininess, existing=lut)",
@@ -141,6 +147,45 @@ PROBES = [
           "    if stale:\n        fur.scan_shot(scene, stale)", "    if False:\n        fur.scan_shot(scene, stale)",
           ("tests/test_geometry.py::test_stable_count_follows_shot_changes",)),
     # --- the README ---------------------------------------------------------------------------------
+    # --- export ------------------------------------------------------------------------------------
+    Probe("export alpha without the union's share", "furgen/export.py",
+          "    rest = np.power(np.maximum(1.0 - np.asarray(union, np.float64), _T_FLOOR), fill)",
+          "    rest = 1.0",
+          ("tests/test_furgen_export.py::test_shell_textures_keep_the_coats_coverage_at_any_count",)),
+    Probe("export materials opaque", "addon/gltf.py",
+          "    links.new(tex.outputs[\"Alpha\"], bsdf.inputs[\"Alpha\"])",
+          "    pass",
+          ("tests/test_export.py::test_export_names_a_texture_for_every_shell_and_blends",)),
+    Probe("export shells wear each other's images", "addon/gltf.py",
+          "    slot = np.where(fin, len(drawn), np.searchsorted(drawn, slice_of))",
+          "    slot = np.where(fin, len(drawn), len(drawn) - 1 - np.searchsorted(drawn, slice_of))",
+          ("tests/test_export.py::test_export_names_a_texture_for_every_shell_and_blends",)),
+    Probe("export sheen averaged over every direction", "addon/gltf.py",
+          "X.sheen_average(_pixels(s.lut), _tilt(mesh))",
+          "float((_pixels(s.lut)[..., 1] + 0.5 * _pixels(s.lut)[..., 2]).mean())",   # every direction alike
+          ("tests/test_export.py::test_reimported_export_is_still_fur",)),
+    # --- curves and the one hair direction --------------------------------------------------------
+    Probe("direction field in object space", "addon/geometry.py",
+          "    on_skin = t.vmath(\"ADD\", t.vmath(\"SCALE\", dpdu, scale=ux), t.vmath(\"SCALE\", dpdv, scale=uy))",
+          "    on_skin = t.vmath(\"ADD\", (0.0, -1.0, 0.0), (0.0, 0.0, 0.0))",
+          ("tests/test_curves.py::test_one_hair_direction_on_uv_islands_turned_apart",)),
+    Probe("curves without the coat's lean", "addon/curves.py",
+          "mix(skin[\"pos\"]), mix(skin[\"lift\"]))",
+          "mix(skin[\"pos\"]), mix(skin[\"normal\"]) * params.max_height)",
+          ("tests/test_curves.py::test_each_curve_is_its_strand_in_length_and_thickness",
+           "tests/test_curves.py::test_one_hair_direction_on_uv_islands_turned_apart")),
+    Probe("curves miss the last tile", "furgen/curves.py",
+          "    ni, nj = i1 - i0 + 1, j1 - j0 + 1",
+          "    ni, nj = i1 - i0, j1 - j0 + 1",
+          ("tests/test_curves.py::test_curve_count_follows_density_and_the_local_uv_area",)),
+    Probe("curve radius is the thickness", "addon/curves.py",
+          "\"radius\": sub.thickness(t) / 2.0",
+          "\"radius\": sub.thickness(t)",
+          ("tests/test_curves.py::test_each_curve_is_its_strand_in_length_and_thickness",)),
+    Probe("curves ignore the UV distortion", "addon/curves.py",
+          "    jac = C.triangle_jacobians(tri_pos, tri_uv)[tri]",
+          "    jac = np.repeat(np.eye(2, 3)[None] * params.tile_size, len(tri), axis=0)",
+          ("tests/test_curves.py::test_tips_land_where_the_shells_draw_them",)),
     Probe("README script without the enable line", "README.md",
           "addon_utils.enable(\"bl_ext.user_default.pelt\", default_set=True)   # the bpy module starts with it off\n", "",
           ("tests/test_readme.py",)),

@@ -272,8 +272,9 @@ def _material(name, existing=None):
     return mat
 
 
-def _common(t: Tree, lights):
-    """Attribute nodes, the lights group and the shading group every fur material shares."""
+def _common(t: Tree, lights, tangent=None):
+    """Attribute nodes, the lights group and the shading group every fur material shares. ``tangent``:
+    a world-space hair direction socket (default: the coat's pelt_tangent attribute)."""
     def attr(name):
         return t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=name)
 
@@ -285,7 +286,7 @@ def _common(t: Tree, lights):
     t.link(attr(A.TANGENT).outputs["Vector"], to_world_t.inputs[0])
     sheen = t.node("ShaderNodeGroup", node_tree=lights, label="Pelt Lights")
     sheen.name = "Pelt Lights"
-    t.link(to_world_t.outputs[0], sheen.inputs["Tangent"])
+    t.link(to_world_t.outputs[0] if tangent is None else tangent, sheen.inputs["Tangent"])
     t.link(to_world_n.outputs[0], sheen.inputs["Normal"])
     shade = t.node("ShaderNodeGroup", node_tree=shading_group(), label="Pelt Fur Shading")
     shade.name = "Pelt Fur Shading"
@@ -364,6 +365,24 @@ def fin_material(name, fin_image, color_brightness, lights, existing=None):
     t.link(tex.outputs["Alpha"], shade.inputs["Coverage"])
     shade.inputs["Brightness"].default_value = color_brightness
     shade.inputs["Is Fin"].default_value = 1.0
+    return mat
+
+
+def curves_material(name, lights, brightness_attribute="pelt_brightness", existing=None):
+    """Hair curves shaded as the coat is (the same diffuse, sheen lookup and look settings), each strand
+    lit along its own tangent and opaque: the reference the shells approximate measures geometry, not
+    a different shading model."""
+    mat = _material(name, existing)
+    t = Tree(mat.node_tree)
+    shade, _uv, _height = _common(t, lights, tangent=t.node("ShaderNodeNewGeometry").outputs["Tangent"])
+    bright = t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=brightness_attribute)
+    t.link(bright.outputs["Fac"], shade.inputs["Brightness"])
+    shade.inputs["Coverage"].default_value = 1.0
+    shade.inputs["Is Fin"].default_value = 0.0
+    for link in list(mat.node_tree.links):   # a strand never fades by viewing angle as a shell does
+        if link.to_node == shade and link.to_socket.name == "Shell Fade Angle":
+            mat.node_tree.links.remove(link)
+    shade.inputs["Shell Fade Angle"].default_value = 0.0
     return mat
 
 

@@ -157,3 +157,59 @@ class RenderCounts:
         finally:
             scene.render.engine = engine
         return self.counts[-1]
+
+
+def demo_bear(pelt, *flags):
+    """The demo's scene built in this process (scripts/demo.py's own functions): its camera, lights,
+    ground and the rigged bear with the default coat. Returns (scene, bear, fur, demo module)."""
+    import importlib.util
+    from pathlib import Path
+    import bpy
+    spec = importlib.util.spec_from_file_location("pelt_demo", Path(__file__).resolve().parents[1] / "scripts" / "demo.py")
+    demo = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(demo)
+    args = demo.parse(list(flags))
+    bpy.ops.wm.read_homefile(use_empty=True)
+    demo.stage(args, pelt)
+    bear, rig = demo.build_bear()
+    demo.animate_head(rig, args.frames)
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    bpy.context.view_layer.objects.active = bear
+    assert bpy.ops.pelt.add_fur(preset=args.preset) == {"FINISHED"}
+    return scene, bear, pelt.addon.fur.coat_of(bear), demo
+
+
+def bare_stage(energy=4.0, sun_rotation=(60.0, 0.0, -30.0), camera=None):
+    """The factory scene emptied of meshes and lights, one sun (rotation in degrees), no world light,
+    and the camera at ``camera`` = (location, rotation in degrees) if given. Returns (scene, sun)."""
+    import math
+    import bpy
+    scene = bpy.context.scene
+    for o in list(bpy.data.objects):
+        if o.type in ("MESH", "LIGHT"):
+            bpy.data.objects.remove(o)
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    scene.collection.objects.link(sun)
+    sun.data.energy = energy
+    sun.rotation_euler = tuple(math.radians(a) for a in sun_rotation)
+    black_world(scene)
+    if camera is not None:
+        scene.camera.location = camera[0]
+        scene.camera.rotation_euler = tuple(math.radians(a) for a in camera[1])
+    return scene, sun
+
+
+def skin_sphere(segments=32, rings=16, colour=None):
+    """A smooth UV sphere, with a Principled skin of ``colour`` if given."""
+    import bpy
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=rings)
+    s = bpy.context.active_object
+    bpy.ops.object.shade_smooth()
+    if colour is not None:
+        mat = bpy.data.materials.new("Skin")
+        if mat.node_tree is None:   # 4.5: a new material has no nodes yet
+            mat.use_nodes = True
+        mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (*colour, 1.0)
+        s.data.materials.append(mat)
+    return s

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from benchmarks import metrics
-from helpers import activate, black_world, render_image, sphere
+from helpers import activate, bare_stage, render_image, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
@@ -21,17 +21,7 @@ def fur_module(blender):
 
 
 def lit_scene():
-    import bpy
-    scene = bpy.context.scene
-    for o in list(bpy.data.objects):
-        if o.type in ("MESH", "LIGHT"):
-            bpy.data.objects.remove(o)
-    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
-    scene.collection.objects.link(sun)
-    sun.data.energy = 4.0
-    sun.rotation_euler = (math.radians(60), 0, math.radians(-30))
-    black_world(scene)
-    return scene
+    return bare_stage()[0]
 
 
 def rigged_sphere(scene):

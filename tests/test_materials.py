@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from benchmarks import metrics
-from helpers import activate, black_world, render_image, sphere
+from helpers import activate, black_world, demo_bear, render_image, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
@@ -313,17 +313,18 @@ def test_sheen_obeys_shadows(engine):
 
 
 @pytest.mark.render
-def test_no_pixel_pattern_in_eevee():
-    # The lookup texture read through a filtered image node let the GPU pick its footprint from the
-    # screen-space derivatives of (T.L, T.V), which jump across dithered shells: EEVEE drew a 2- and
-    # 4-pixel grid over the fur (period-4 peak 4.8x the median at this size). Hand-filtered taps: none.
-    scene, s, fur, sun = setup_scene(shells=16, fins=False, light_angle=-30.0)
-    img = render_image(scene, size=160, samples=8)
+def test_no_pixel_pattern_in_eevee(blender):
+    # The lookup texture read through one filtered image node let the GPU pick its footprint from the
+    # screen-space derivatives of (T.L, T.V), which jump across dithered shells: on the demo's bear
+    # EEVEE drew a 2-pixel grid over the fur (peak 3.1x the median here, 8.9x at 480 px and 16
+    # samples). Hand-filtered taps: 1.4x. A smaller sphere shows neither, so this is the demo's scene.
+    scene, bear, fur, _ = demo_bear(blender, "--resolution", "240", "--samples", "16")
+    img = render_image(scene, size=240, samples=16, linear=True)
     mask = np.zeros(img.shape[:2], bool)
-    mask[55:105, 55:105] = True                                        # inside the sphere's disc
+    mask[84:156, 84:156] = True                                        # the bear's body, fur all over
     period, peak, (periods, ratios) = metrics.stripe_spectrum(img[::-1], mask)
     grid = (np.abs(periods - 2.0) < 0.15) | (np.abs(periods - 4.0) < 0.25)
-    assert ratios[grid].max() < 2.5, (period, peak)
+    assert ratios[grid].max() < 2.0, (period, peak)
 
 
 def slice_plane(x, slices, shells, k, seed):
@@ -468,12 +469,13 @@ def test_eevee_and_cycles_agree_in_linear_light():
 @pytest.mark.render
 @pytest.mark.parametrize("engine", ["EEVEE", "CYCLES"])
 def test_fewer_shells_keep_the_coats_coverage(engine):
-    # A coat drawing 4 of its 32 slices covers the skin as the full coat does (within 12 %): each shell
-    # stands for 8 slices, its own and the union's share of the other 7. Compounding a shell's own
-    # coverage instead (1 - (1 - a)^8) lost 40 % in Cycles, which samples every texel of the slice; and
+    # A coat drawing 4 of its 32 slices covers the skin as the full coat does: each shell stands for 8
+    # slices, its own and the union's share of the other 7 (measured 1.2-1.5 % under the full coat in
+    # EEVEE and Cycles). Compounding a shell's own coverage instead (1 - (1 - a)^8) misses the hairs of
+    # uneven length that end between shells: 7.8-9.3 % under on this shaggy coat, hence 4.5 %.
     # Cycles draws all 32 only with twice as many transparent bounces (Pelt raises the limit).
     import bpy
-    scene, s, fur, sun = setup_scene(shells=32, fins=False)
+    scene, s, fur, sun = setup_scene(shells=32, fins=False, preset="shaggy")
     skin_material(s, (0.0, 0.0, 0.0))
     fur.pelt.root_color = fur.pelt.tip_color = (1.0, 1.0, 1.0)
     fur.pelt.self_shadow, fur.pelt.sheen_strength = 1.0, 0.0
@@ -486,4 +488,4 @@ def test_fewer_shells_keep_the_coats_coverage(engine):
     fur.pelt.render_shells = fur.pelt.viewport_shells = 4
     few = metrics.luminance(render_image(scene, size=64, samples=samples, engine=engine, linear=True)[..., :3])
     disc = full > 0.02
-    assert few[disc].mean() == pytest.approx(full[disc].mean(), rel=0.12)
+    assert few[disc].mean() == pytest.approx(full[disc].mean(), rel=0.045)

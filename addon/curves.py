@@ -1,0 +1,176 @@
+"""Convert to Curves: the coat's own strands as a Blender hair-curves object bound to the surface, the
+reference that the shells approximate (furgen.curves does the placement; this reads the coat's skin
+and writes the curves)."""
+
+from __future__ import annotations
+
+import numpy as np
+import bpy
+
+from .. import furgen
+from ..furgen import curves as C
+from ..shaders import attributes as A
+from ..shaders import materials as M
+from . import geometry as G
+
+DEFAULT_CURVE_LIMIT = 2_000_000
+CURVES_ROLE = "Curves"
+SHADE = "pelt_brightness"   # curve float: the hair's brightness (1 - colour variation x shade)
+STRAND = "pelt_strand"      # curve int: which of the tile's FurGen strands this curve is
+
+
+def _measured_skin(fur):
+    """The skin exactly as the coat's node tree sees it (its Measure output): positions in the coat's
+    space, UVs in tiles (pelt_uv, per corner), the top shell's offset (pelt_lift), the skin normal and
+    the density mask, per point. Read once, then the modifier is put back."""
+    mod = fur.modifiers["Pelt"]
+    G.set_input(mod, "Measure", True)
+    fur.update_tag()
+    try:
+        dg = bpy.context.evaluated_depsgraph_get()
+        me = fur.evaluated_get(dg).data
+        n, loops = len(me.vertices), len(me.loops)
+
+        def get(name, width, domain_len):
+            a = np.empty(domain_len * width, np.float32)
+            me.attributes[name].data.foreach_get("vector" if width > 1 else "value", a)
+            return a.reshape(-1, width) if width > 1 else a
+
+        pos = np.empty(n * 3, np.float32)
+        me.vertices.foreach_get("co", pos)
+        me.calc_loop_triangles()
+        tris = np.empty(len(me.loop_triangles) * 3, np.int32)
+        me.loop_triangles.foreach_get("loops", tris)
+        corner_vert = np.empty(loops, np.int32)
+        me.loops.foreach_get("vertex_index", corner_vert)
+        return {"pos": pos.reshape(-1, 3), "tri_loops": tris.reshape(-1, 3), "corner_vert": corner_vert,
+                "uv": get(A.UV, 2, loops), "lift": get(A.LIFT, 3, n), "normal": get(A.BASE_NORMAL, 3, n),
+                "density": get(A.DENSITY, 1, n)}
+    finally:
+        G.set_input(mod, "Measure", False)
+        fur.update_tag()
+
+
+def plan(fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None):
+    """The strands and where they stand, before any datablock is made. Raises ValueError (with the
+    estimate) over ``limit`` curves. ``seed``: another draw of the same strand model (default: the
+    coat's own strands)."""
+    from .fur import params_of
+    s = fur.pelt
+    params = params_of(s)
+    skin = _measured_skin(fur)
+    tri_uv = skin["uv"][skin["tri_loops"]]
+    estimate = C.estimate_roots(tri_uv, params.strand_count)
+    points = estimate * (segments + 1)
+    if estimate > limit:
+        raise ValueError(f"about {estimate:,} curves ({points:,} points) for '{fur.name}', over the limit of {limit:,}; "
+                         f"lower the density, or raise the limit")
+    if estimate == 0 or params.strand_count == 0:
+        raise ValueError(f"'{fur.name}' has no strands to convert (density {params.density:g} hairs per unit area, "
+                         f"or no surface with UVs of any area)")
+    seed = s.seed if seed is None else int(seed)
+    strands = furgen.place_strands(params, rng=seed)
+    strand, tri, bary, tile = C.place_roots(tri_uv, strands.root / params.tile_size)
+    verts = skin["corner_vert"][skin["tri_loops"][tri]]                       # (M, 3) skin points
+    mix = lambda field: np.einsum("mk,mkd->md", bary, field[verts])          # noqa: E731
+    density = np.einsum("mk,mk->m", bary, skin["density"][verts])
+    keep = C.keep_by_density(strand, tile, density, seed=seed)
+    strand, tri, bary, tile, verts = strand[keep], tri[keep], bary[keep], tile[keep], verts[keep]
+    tri_pos = skin["pos"][skin["corner_vert"][skin["tri_loops"]]]
+    jac = C.triangle_jacobians(tri_pos, tri_uv)[tri]
+    sub = strands.take(strand)
+    t = np.linspace(0.0, 1.0, segments + 1)
+    centre = sub.center(t)
+    world = C.curve_points(centre, sub.root, jac, params.tile_size, params.max_height, mix(skin["pos"]), mix(skin["lift"]))
+    return {"points": world, "radius": sub.thickness(t) / 2.0, "height": centre[..., 2] / params.max_height,
+            "normal": mix(skin["normal"]), "brightness": 1.0 - params.color_variation * sub.shade,
+            "tile_uv": np.einsum("mk,mkd->md", bary, tri_uv[tri]), "strand": strand, "tile": tile,
+            "length": sub.length, "estimate": estimate}
+
+
+def _curves_material(fur, existing, name):
+    """The curves' material, rebuilt in place when the object already has one of its own."""
+    mat = M.curves_material(name, fur.pelt.lights, SHADE, existing=existing)
+    mat["pelt_role"] = CURVES_ROLE
+    return mat
+
+
+def convert(context, fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None, name=None):
+    """Make (or remake) ``<coat> Curves`` (or ``name``): a hair-curves object with the coat's strands,
+    parented and bound to the surface like Blender's own hair. Returns the object and the plan."""
+    data = plan(fur, limit=limit, segments=segments, seed=seed)
+    surface = fur.pelt.surface
+    name = name or f"{fur.name} Curves"
+    old = bpy.data.objects.get(name)
+    curves = bpy.data.hair_curves.new(name)
+    count, per = data["points"].shape[:2]
+    curves.add_curves([per] * count)
+    curves.points.foreach_set("position", np.ascontiguousarray(data["points"], np.float32).ravel())
+    curves.points.foreach_set("radius", np.ascontiguousarray(data["radius"], np.float32).ravel())
+
+    def add(attr, kind, domain, values, key="value"):
+        curves.attributes.new(attr, kind, domain).data.foreach_set(key, np.ascontiguousarray(values, np.float32).ravel())
+
+    add(A.HEIGHT, "FLOAT", "POINT", data["height"])
+    add(A.DENSITY, "FLOAT", "POINT", np.ones(count * per))
+    add(A.BASE_NORMAL, "FLOAT_VECTOR", "POINT", np.repeat(data["normal"], per, axis=0), "vector")
+    add(SHADE, "FLOAT", "CURVE", data["brightness"])
+    curves.attributes.new(STRAND, "INT", "CURVE").data.foreach_set("value", data["strand"].astype(np.int32))
+    uv_map = fur.pelt.uv_map if surface is not None and fur.pelt.uv_map in surface.data.uv_layers else ""
+    scale = fur.pelt.uv_scale
+    if uv_map and scale > 0:   # Blender's hair binding: each root's surface UV
+        add("surface_uv_coordinate", "FLOAT2", "CURVE", data["tile_uv"] / scale, "vector")
+    obj = old if old is not None and old.type == "CURVES" else None
+    mine = [r.material for r in obj.pelt.shell_materials if r.material] if obj is not None else []
+    curves.materials.append(_curves_material(fur, mine[0] if mine else None, f"Pelt {name}"))
+    obj = obj or bpy.data.objects.new(name, curves)
+    if obj is old:
+        previous = obj.data
+        obj.data = curves
+        if previous.users == 0:
+            bpy.data.hair_curves.remove(previous)
+        curves.name = name
+    else:
+        for collection in fur.users_collection:
+            collection.objects.link(obj)
+    obj.parent = surface
+    obj.matrix_parent_inverse.identity()
+    obj.matrix_basis.identity()
+    from .fur import CURVES, _drop_orphans, owned
+    before = owned(obj) if CURVES in obj else []
+    obj[CURVES] = True
+    for key, value in fur.items():   # the look its material reads, as the coat's own materials do
+        if key.startswith("pelt_") and key not in (CURVES, "pelt_quiet"):
+            obj[key] = value
+    # it holds what it draws with, so removing the coat leaves its sheen working
+    s = obj.pelt
+    s.shell_materials.clear()
+    s.shell_materials.add().material = curves.materials[0]
+    s.lights, s.lut = fur.pelt.lights, fur.pelt.lut
+    _drop_orphans(before)
+    if surface is not None:
+        curves.surface = surface
+        curves.surface_uv_map = uv_map
+        _bind(obj, surface, bool(uv_map))
+    return obj, data
+
+
+def _bind(obj, surface, has_uv):
+    """Follow the surface's deformation like Blender's own hair: Deform Curves on Surface, reading the
+    surface's rest position."""
+    if not has_uv:
+        return
+    surface.add_rest_position_attribute = True
+    group = bpy.data.node_groups.get("Pelt Curves on Surface")
+    if group is None or group.get("pelt_role") != CURVES_ROLE:
+        group = bpy.data.node_groups.new("Pelt Curves on Surface", "GeometryNodeTree")
+        group.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+        group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+        gi = group.nodes.new("NodeGroupInput")
+        go = group.nodes.new("NodeGroupOutput")
+        deform = group.nodes.new("GeometryNodeDeformCurvesOnSurface")
+        group.links.new(gi.outputs[0], deform.inputs[0])
+        group.links.new(deform.outputs[0], go.inputs[0])
+        group["pelt_role"] = CURVES_ROLE
+    mod = obj.modifiers.get("Surface Deform") or obj.modifiers.new("Surface Deform", "NODES")
+    mod.node_group = group

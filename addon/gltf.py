@@ -1,0 +1,192 @@
+"""A baked coat made export-ready: one image and one Principled BSDF material per drawn shell, plus the
+fins, in the node patterns Blender's glTF exporter recognises (an image's colour and alpha straight
+into Base Color and Alpha, alpha mode BLEND).
+
+Why one image per shell: the shells' UVs run over many tiles and rely on wrapping, which glTF's texture
+transform cannot give a sub-rectangle of an atlas, and a glTF material reads one texture's alpha, not
+one channel of four. Each image holds what the live material computes for that shell (its own slice,
+its share of the coat's transmittance, the colour at the middle of the slices it stands for), so a
+shell count below the slice count exports exactly what renders.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import bpy
+
+from ..furgen import export as X
+from ..shaders import attributes as A
+from . import bake as B
+
+EXPORT_ROLE = "Export"
+HAIR_TANGENT = "_HAIR_TANGENT"   # point vector (object space): the mean hair direction, for an engine's sheen
+
+
+def _point(mesh, name, width=1):
+    a = np.empty(len(mesh.vertices) * width, np.float32)
+    mesh.attributes[name].data.foreach_get("vector" if width == 3 else "value", a)
+    return a.reshape(-1, width) if width > 1 else a
+
+
+def _pixels(im) -> np.ndarray:
+    a = np.empty(im.size[0] * im.size[1] * 4, np.float32)
+    im.pixels.foreach_get(a)
+    return a.reshape(im.size[1], im.size[0], 4)
+
+
+def _image(name, rgba, existing=None):
+    """An 8-bit sRGB image with straight alpha, packed (glTF's base colour + alpha)."""
+    h, w = rgba.shape[:2]
+    im = existing if existing is not None and not existing.is_float and tuple(existing.size) == (w, h) else None
+    if im is None:
+        im = bpy.data.images.new(name, w, h, alpha=True)
+    im.colorspace_settings.name = "sRGB"
+    im.alpha_mode = "STRAIGHT"
+    # the values are already sRGB-encoded: byte images store them as they are
+    im.pixels.foreach_set(np.ascontiguousarray(rgba, np.float32).reshape(-1))
+    im.update()
+    im.pack()
+    im[B.ROLE] = EXPORT_ROLE
+    return im
+
+
+def _material(name, image):
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    bsdf = nodes.new("ShaderNodeBsdfPrincipled")
+    bsdf.inputs["Roughness"].default_value = 1.0
+    bsdf.inputs["Specular IOR Level"].default_value = 0.0   # the live fur is a diffuse surface
+    tex = nodes.new("ShaderNodeTexImage")
+    tex.image = image
+    tex.extension = "REPEAT"
+    links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+    links.new(tex.outputs["Alpha"], bsdf.inputs["Alpha"])
+    out = nodes.new("ShaderNodeOutputMaterial")
+    links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    mat.surface_render_method = "BLENDED"
+    mat.use_backface_culling = False
+    mat[B.ROLE] = EXPORT_ROLE
+    return mat
+
+
+def _extras(mat, fur, height, sheen):
+    """What an engine needs to replace the averaged sheen by the real one (glTF extras on request)."""
+    s = fur.pelt
+    mat["pelt_sheen_in_base_color"] = sheen          # strength x average, times the shade, in the colour
+    mat["pelt_sheen_strength"] = float(s.sheen_strength)
+    mat["pelt_self_shadow"] = float(s.self_shadow)
+    if height is not None:
+        mat["pelt_height"] = height                  # 0 skin, 1 top shell; fins: their texture's v
+
+
+def _faces(mesh):
+    """Per face: first loop, loop count, kind, and height / weight / fill of its first vertex."""
+    n = len(mesh.polygons)
+    start = np.empty(n, np.int32)
+    total = np.empty(n, np.int32)
+    mesh.polygons.foreach_get("loop_start", start)
+    mesh.polygons.foreach_get("loop_total", total)
+    loops = np.empty(len(mesh.loops), np.int32)
+    mesh.loops.foreach_get("vertex_index", loops)
+    kind = np.empty(n, np.int32)
+    mesh.attributes[A.KIND].data.foreach_get("value", kind)
+    first = loops[start]
+    return start, total, loops, kind, first
+
+
+def _tilt(mesh) -> float:
+    """The hairs' mean angle from the skin normal (radians), from the direction the lighting uses."""
+    t = _point(mesh, A.TANGENT, 3)
+    n = _point(mesh, A.BASE_NORMAL, 3)
+    cos = (t * n).sum(axis=1) / np.maximum(np.linalg.norm(t, axis=1) * np.linalg.norm(n, axis=1), 1e-12)
+    return float(np.arccos(np.clip(cos.mean(), 0.0, 1.0)))
+
+
+def shell_plan(kind, face_height, face_weight, slices):
+    """Which faces to keep and their material slot: drawn shells bottom up (their slice order), then the
+    fins. Shells faded out (weight 0) are dropped. Returns (keep mask, slot per kept face, slice per slot)."""
+    shell = kind == A.KIND_SHELL
+    fin = kind == A.KIND_FIN
+    slice_of = np.rint(face_height * slices).astype(np.int64) - 1
+    keep = fin | (shell & (face_weight > 0.0))
+    drawn = np.unique(slice_of[shell & keep])
+    slot = np.where(fin, len(drawn), np.searchsorted(drawn, slice_of))
+    return keep, slot[keep], drawn
+
+
+def make_export_ready(fur, mesh) -> dict:
+    """A new mesh from ``mesh`` (a coat's baked geometry) for export, with its images and materials, and
+    what it costs: {"mesh", "shell_images", "shell_materials", "fin_image", "fin_material", "textures",
+    "texture_bytes", "draw_calls"} (one primitive per material: draw calls = materials)."""
+    s = fur.pelt
+    slices = int(s.baked_slices or s.slices)
+    start, total, loops, kind, first = _faces(mesh)
+    height, weight, fill = (_point(mesh, name) for name in (A.HEIGHT, A.WEIGHT, A.FILL))
+    keep, slot, drawn = shell_plan(kind, height[first], weight[first], slices)
+    # one face of each drawn shell gives its weight and fill (uniform over a shell)
+    shell_faces = np.flatnonzero(keep & (kind == A.KIND_SHELL))
+    per_slot = np.full(len(drawn), -1)
+    per_slot[slot[kind[keep] == A.KIND_SHELL]] = shell_faces
+    look = dict(root=tuple(s.root_color), tip=tuple(s.tip_color), self_shadow=float(s.self_shadow))
+    sheen = float(s.sheen_strength) * X.sheen_average(_pixels(s.lut), _tilt(mesh)) if s.lut is not None else 0.0
+    colour = _pixels(s.color_image)
+    groups = [_pixels(r.image) for r in s.shell_images]
+    images, materials = [], []
+    fin_image = fin_material = None
+    for j, k in enumerate(drawn):
+        f = first[per_slot[j]]
+        rgba = X.shell_texture(groups[k // A.SLICES_PER_IMAGE][..., k % A.SLICES_PER_IMAGE], colour[..., 3], colour[..., 0],
+                               weight=float(weight[f]), fill=float(fill[f]), height=float(height[f]), slices=slices,
+                               sheen=sheen, **look)
+        images.append(_image(f"Pelt {fur.name} Export Shell {j}", rgba))
+        materials.append(_material(f"Pelt {fur.name} Export Shell {j}", images[-1]))
+        _extras(materials[-1], fur, float(height[f]), sheen)
+    if (kind == A.KIND_FIN).any():
+        rgba = X.fin_texture(_pixels(s.fin_image), s.fin_brightness, sheen=sheen, **look)
+        fin_image = _image(f"Pelt {fur.name} Export Fin", rgba)
+        fin_material = _material(f"Pelt {fur.name} Export Fin", fin_image)
+        _extras(fin_material, fur, None, sheen)
+    new = _compact(mesh, start, total, loops, keep, slot, f"{fur.name} Export")
+    for m in materials + ([fin_material] if fin_material else []):
+        new.materials.append(m)
+    every = images + ([fin_image] if fin_image else [])
+    return {"mesh": new, "shell_images": images, "shell_materials": materials, "fin_image": fin_image,
+            "fin_material": fin_material, "textures": len(every),
+            "texture_bytes": sum(B.image_bytes(im) for im in every), "draw_calls": len(new.materials)}
+
+
+def _compact(mesh, start, total, loops, keep, slot, name):
+    """A new mesh of the kept faces, sorted by material slot (the exporter's primitive order), with the
+    coat's UVs and the skin's normals (the live materials shade every card with them)."""
+    order = np.flatnonzero(keep)[np.argsort(slot, kind="stable")]
+    slot = np.sort(slot, kind="stable")
+    counts = total[order]
+    loop_ids = np.repeat(start[order] - np.cumsum(np.r_[0, counts[:-1]]), counts) + np.arange(counts.sum())
+    old_verts = loops[loop_ids]
+    used, new_loops = np.unique(old_verts, return_inverse=True)
+    co = np.empty(len(mesh.vertices) * 3, np.float32)
+    mesh.vertices.foreach_get("co", co)
+    uv = np.empty(len(mesh.loops) * 2, np.float32)
+    mesh.attributes[A.UV].data.foreach_get("vector", uv)
+    tangent = _point(mesh, A.TANGENT, 3)[used]
+    normals = _point(mesh, A.BASE_NORMAL, 3)[used]
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    new = bpy.data.meshes.new(name)
+    new.vertices.add(len(used))
+    new.loops.add(len(loop_ids))
+    new.polygons.add(len(order))
+    new.vertices.foreach_set("co", co.reshape(-1, 3)[used].ravel())
+    new.loops.foreach_set("vertex_index", new_loops.astype(np.int32))
+    new.polygons.foreach_set("loop_start", np.r_[0, np.cumsum(counts)[:-1]].astype(np.int32))
+    new.polygons.foreach_set("material_index", slot.astype(np.int32))
+    new.update(calc_edges=True)
+    layer = new.uv_layers.new(name="UVMap")
+    layer.uv.foreach_set("vector", uv.reshape(-1, 2)[loop_ids].ravel())
+    new.polygons.foreach_set("use_smooth", np.ones(len(order), bool))
+    new.normals_split_custom_set_from_vertices(normals)
+    # the hair direction an engine's sheen needs (glTF's exporter writes "_" attributes on request)
+    new.attributes.new(HAIR_TANGENT, "FLOAT_VECTOR", "POINT").data.foreach_set("vector", np.ascontiguousarray(tangent).ravel())
+    return new
+

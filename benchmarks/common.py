@@ -1,0 +1,32 @@
+"""What every Blender benchmark shares: Pelt built and installed from its zip into a throw-away user
+folder (as a user installs it), and the demo's bear written to a scratch file."""
+
+from __future__ import annotations
+
+import glob
+import importlib
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+# before bpy is imported: nothing may touch the user's own Blender configuration
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="pelt-bench-"))
+
+
+def install():
+    import bpy
+    tool = next(f for p in sys.path for f in glob.glob(os.path.join(p, "bpy", "*", "scripts", "addons_core", "bl_pkg", "cli", "blender_ext.py")))
+    dist = Path(tempfile.mkdtemp())
+    subprocess.run([sys.executable, tool, "build", "--source-dir", str(ROOT), "--output-dir", str(dist)], check=True, capture_output=True)
+    bpy.ops.extensions.package_install_files(filepath=str(next(dist.glob("*.zip"))), repo="user_default", enable_on_install=True)
+    return importlib.import_module("bl_ext.user_default.pelt")
+
+
+def demo_file(*flags: str) -> str:
+    """Run scripts/demo.py with ``flags`` into a scratch folder; the path of its bear.blend."""
+    out = Path(tempfile.mkdtemp(prefix="pelt-demo-"))
+    subprocess.run([sys.executable, str(ROOT / "scripts" / "demo.py"), *flags, "--out", str(out)], check=True, capture_output=True)
+    return str(out / "bear.blend")

@@ -1,0 +1,282 @@
+"""Speed against accuracy: Pelt's shells and fins against the same strands as real hair curves.
+
+    python benchmarks/tradeoff.py [--quick] [--out DIR] [--size PX] [--samples N]
+
+Scene: the demo's bear with its camera and lights, a grazing camera along its side and the main camera
+pulled back 3x ("far"); --quick: a furry sphere instead (not the bear: at the bear preset's density
+its 6.25 units^2 make about 600 000 curves). The reference is the coat converted to curves
+(pelt.convert_to_curves, Pelt's own shading along each strand), rendered in EEVEE and in Cycles; a
+second seed of the same curves gives the curves-against-curves ceiling.
+
+One factor at a time around the defaults (Auto shells, fins on every edge, the preset's resolution,
+fur casting shadows, stable topology off for these stills): shells 4/8/16/32/64, fins off / every edge /
+silhouette only, texture resolution 128/256/512, fur shadows off; at the far camera, Auto against the
+full coat (64 shells). Per configuration: geometry evaluation time, first and later render time (the
+first compiles shaders), vertices, textures, texture bytes, materials; the image error against the
+curves in the same engine and against Cycles' curves: SSIM of luminance downsampled 2x, the mean
+colour difference on fur pixels and the IoU of the fringe's alpha (> 0.5, outside the bare skin);
+times as ratios to the curves' render in the same run.
+
+Writes DIR/tradeoff.csv, DIR/tradeoff.md and DIR/tradeoff.png (SSIM against render-time ratio, the
+Pareto front marked). Every figure is from the software renderer this machine has.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from benchmarks.common import ROOT, install  # noqa: E402  (sets the user folder before bpy)
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+from benchmarks import metrics  # noqa: E402
+from benchmarks.engines import EEVEE, render  # noqa: E402
+
+FIELDS = ["camera", "config", "vertices", "textures", "texture_mib", "materials", "eval_s", "first_render_s",
+          "render_s", "render_ratio", "ssim", "ssim_cycles", "colour_diff", "fringe_iou"]
+
+
+def sphere_scene(pelt, density):
+    from helpers import bare_stage, skin_sphere
+    bpy.ops.wm.read_factory_settings(use_empty=False)
+    import addon_utils
+    addon_utils.enable("bl_ext.user_default.pelt", default_set=True)
+    scene, _ = bare_stage(energy=3.0, sun_rotation=(55.0, 0.0, -35.0), camera=((0.0, -4.0, 0.3), (86.0, 0.0, 0.0)))
+    skin = skin_sphere(48, 24, colour=(0.05, 0.035, 0.02))
+    assert bpy.ops.pelt.add_fur(preset="bear", density=density, resolution=64) == {"FINISHED"}
+    cam = scene.camera
+    return scene, skin, pelt.addon.fur.coat_of(skin), {"main": (cam.location.copy(), (0.0, 0.0, 0.0)),
+                                                        "grazing": ((2.2, -3.4, 0.2), (1.0, 0.0, 0.0))}
+
+
+def bear_scene(pelt, size):
+    from helpers import demo_bear
+    scene, bear, fur, _ = demo_bear(pelt, "--resolution", str(size))
+    cam = scene.camera
+    return scene, bear, fur, {"main": (cam.location.copy(), (0.0, 0.0, 1.3)),
+                              "grazing": ((3.6, -2.2, 1.5), (0.45, 0.0, 1.2))}
+
+
+def aim(cam, location, target):
+    from mathutils import Vector
+    cam.location = location
+    cam.rotation_euler = (Vector(target) - Vector(location)).to_track_quat("-Z", "Y").to_euler()
+
+
+def cost(pelt, fur):
+    owned = pelt.addon.fur.owned(fur)
+    images = [x for x in owned if isinstance(x, bpy.types.Image)]
+    nbytes = sum(pelt.addon.bake.image_bytes(im) for im in images)
+    materials = len([x for x in owned if isinstance(x, bpy.types.Material)])
+    return len(images), nbytes / 2**20, materials
+
+
+def evaluate(obj):
+    dg = bpy.context.evaluated_depsgraph_get()
+    obj.update_tag()
+    t = time.perf_counter()
+    dg.update()
+    n = len(obj.evaluated_get(dg).data.vertices) if obj.type == "MESH" else len(obj.evaluated_get(dg).data.points)
+    return time.perf_counter() - t, n
+
+
+TWICE = True   # --quick renders each image once (the later-frame time is then the first's)
+
+
+def shoot(scene, size, samples, engine):
+    """First and later render of the same frame: (image, first seconds, later seconds)."""
+    img, first = render(scene, size, samples, engine)
+    if not TWICE:
+        return img, first, first
+    img, later = render(scene, size, samples, engine)
+    return img, first, later
+
+
+def compare(img, ref, body):
+    lum = lambda x: metrics.luminance(metrics.downsample(x[..., :3] * 1.0, 2))   # noqa: E731
+    region = metrics.downsample((np.maximum(img[..., 3], ref[..., 3]) > 0.02).astype(float), 2) > 0
+    ssim = metrics.ssim(np.clip(lum(img), 0, 1), np.clip(lum(ref), 0, 1), mask=region)
+    fur_px = (img[..., 3] > 0.5) & (ref[..., 3] > 0.5)
+    a, b = metrics.masked_mean(img, fur_px), metrics.masked_mean(ref, fur_px)
+    colour = float(np.max(np.abs(a - b) / np.maximum(b, 1e-6)))
+    iou = metrics.iou((img[..., 3] > 0.5) & ~body, (ref[..., 3] > 0.5) & ~body)
+    return ssim, colour, iou
+
+
+BASE = {"auto_shells": True, "fins": True, "silhouette_fins": False, "shadow": True}
+
+
+def configurations(quick):
+    """(name, settings) one factor at a time around the defaults."""
+    out = [("default", {})]
+    shells = (16,) if quick else (4, 8, 16, 32, 64)
+    out += [(f"{n} shells", {"auto_shells": False, "shells": n}) for n in shells]
+    out += [("no fins", {"fins": False})]
+    if not quick:
+        out += [("silhouette fins", {"silhouette_fins": True})]
+        out += [(f"resolution {r}", {"resolution": r}) for r in (128, 256, 512)]
+    out += [("no fur shadows", {"shadow": False})]
+    return [(name, dict(BASE, **kw)) for name, kw in out]
+
+
+def apply(fur, settings, resolution):
+    s = fur.pelt
+    s.stable_mode = "OFF"
+    s.auto_shells = settings["auto_shells"]
+    if "shells" in settings:
+        s.render_shells = s.viewport_shells = settings["shells"]
+    s.fins = settings["fins"]
+    s.silhouette_fins = settings["silhouette_fins"]
+    if s.resolution != settings.get("resolution", resolution):
+        s.resolution = settings.get("resolution", resolution)
+    fur.visible_shadow = settings["shadow"]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="a furry sphere, fewer configurations (the test suite's run)")
+    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
+    ap.add_argument("--size", type=int, default=0, help="image side (default 128, --quick 64)")
+    ap.add_argument("--samples", type=int, default=0, help="EEVEE samples (default 8, --quick 1); Cycles gets 4x")
+    ap.add_argument("--repeat", action="store_true", help="--quick: render each image twice too (later-frame times)")
+    ap.add_argument("--density", type=float, default=1500.0, help="--quick: the sphere's hairs per unit area")
+    args = ap.parse_args(argv)
+    size = args.size or (48 if args.quick else 128)
+    samples = args.samples or (1 if args.quick else 8)
+    global TWICE
+    TWICE = args.repeat or not args.quick
+    pelt = install()
+    scene, skin, fur, cameras = sphere_scene(pelt, args.density) if args.quick else bear_scene(pelt, size)
+    scene.render.film_transparent = True
+    resolution = fur.pelt.resolution
+    bpy.context.view_layer.objects.active = fur
+    assert bpy.ops.pelt.convert_to_curves(segments=6 if args.quick else 8) == {"FINISHED"}
+    curves = bpy.data.objects[f"{fur.name} Curves"]
+    other, _ = pelt.addon.curves.convert(bpy.context, fur, segments=6 if args.quick else 8, seed=fur.pelt.seed + 1,
+                                         name=f"{fur.name} Curves (seed 2)")
+    for c in (curves, other):
+        c.visible_shadow = True   # the curves cast shadows, as the coat does by default
+    other.hide_render = True
+    rows = []
+    if not args.quick:
+        far = cameras["main"]
+        cameras["far"] = (tuple(np.array(far[1]) + 3.0 * (np.array(far[0]) - np.array(far[1]))), far[1])
+    else:
+        cameras.pop("grazing")
+    for cam_name, (location, target) in cameras.items():
+        aim(scene.camera, location, target)
+        # the reference: curves alone over the same skin, in both engines, and the curves' own ceiling
+        fur.hide_render, curves.hide_render = True, False
+        t_eval, n_curve_pts = evaluate(curves)
+        ref, ref_first, ref_later = shoot(scene, size, samples, EEVEE)
+        ref_cycles, cyc_first, cyc_later = shoot(scene, size, samples * 4, "CYCLES")
+        curves.hide_render, other.hide_render = True, False
+        ceiling = render(scene, size, samples, EEVEE)[0]
+        other.hide_render = True
+        body = render(scene, size, 1, "CYCLES")[0][..., 3] > 0.5
+        ssim_ceiling, _, iou_ceiling = compare(ceiling, ref, body)
+        rows.append({"camera": cam_name, "config": "curves (EEVEE)", "vertices": n_curve_pts, "eval_s": t_eval,
+                     "first_render_s": ref_first, "render_s": ref_later, "render_ratio": 1.0,
+                     "ssim": 1.0, "ssim_cycles": compare(ref, ref_cycles, body)[0], "colour_diff": 0.0, "fringe_iou": 1.0})
+        rows.append({"camera": cam_name, "config": "curves, seed 2 (ceiling)", "vertices": n_curve_pts,
+                     "ssim": ssim_ceiling, "fringe_iou": iou_ceiling})
+        rows.append({"camera": cam_name, "config": "curves (Cycles)", "vertices": n_curve_pts,
+                     "first_render_s": cyc_first, "render_s": cyc_later, "render_ratio": cyc_later / ref_later,
+                     "ssim": compare(ref_cycles, ref, body)[0], "ssim_cycles": 1.0})
+        print(f"{cam_name:8s} curves: {n_curve_pts} points; seed-2 ceiling SSIM {ssim_ceiling:.3f}, fringe IoU "
+              f"{iou_ceiling:.3f}; Cycles render {cyc_later / ref_later:.2f}x EEVEE's", flush=True)
+        fur.hide_render = False
+        configs = configurations(args.quick) if cam_name != "far" else [
+            ("default", dict(BASE)), ("64 shells", dict(BASE, auto_shells=False, shells=64))]
+        for name, settings in configs:
+            apply(fur, settings, resolution)
+            t_eval, n = evaluate(fur)
+            img, first, later = shoot(scene, size, samples, EEVEE)
+            ssim, colour, iou = compare(img, ref, body)
+            textures, mib, materials = cost(pelt, fur)
+            rows.append({"camera": cam_name, "config": name, "vertices": n, "textures": textures, "texture_mib": mib,
+                         "materials": materials, "eval_s": t_eval, "first_render_s": first, "render_s": later,
+                         "render_ratio": later / ref_later, "ssim": ssim, "ssim_cycles": compare(img, ref_cycles, body)[0],
+                         "colour_diff": colour, "fringe_iou": iou})
+            print(f"{cam_name:8s} {name:18s} {n:>9} verts  render {later / ref_later:5.2f}x curves  "
+                  f"SSIM {ssim:.3f} (Cycles curves {rows[-1]['ssim_cycles']:.3f})  fringe IoU {iou:.3f}  "
+                  f"colour {colour:.3f}", flush=True)
+        apply(fur, dict(BASE), resolution)
+    write(args.out, rows, size, samples, "sphere (quick)" if args.quick else "demo bear")
+    return 0
+
+
+def write(out: Path, rows, size, samples, scene_name):
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "tradeoff.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FIELDS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+    fmt = lambda v, p=3: "" if v is None else (f"{v:.{p}f}" if isinstance(v, float) else str(v))   # noqa: E731
+    lines = [f"Scene: {scene_name}; {size} px; EEVEE {samples} samples, Cycles {4 * samples}; bpy {bpy.app.version_string}; "
+             "software renderer (Mesa llvmpipe). Ratios are to the curves' EEVEE render in the same run.", "",
+             "| camera | configuration | vertices | textures (MiB) | render vs curves | SSIM | SSIM vs Cycles curves | fringe IoU | colour diff |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        tex = "" if r.get("textures") is None else f"{r['textures']} ({r['texture_mib']:.1f})"
+        lines.append(f"| {r['camera']} | {r['config']} | {r['vertices']} | {tex} | {fmt(r.get('render_ratio'), 2) + ('x' if r.get('render_ratio') is not None else '')} | "
+                     f"{fmt(r.get('ssim'))} | {fmt(r.get('ssim_cycles'))} | {fmt(r.get('fringe_iou'))} | {fmt(r.get('colour_diff'))} |")
+    (out / "tradeoff.md").write_text("\n".join(lines) + "\n")
+    plot(out / "tradeoff.png", [r for r in rows if r["camera"] == "main" and "textures" in r])
+
+
+def pareto(points):
+    """Indices of the points no other point beats in both time (lower) and SSIM (higher)."""
+    keep = []
+    for i, (t, s) in enumerate(points):
+        if not any((t2 <= t and s2 >= s) and (t2 < t or s2 > s) for j, (t2, s2) in enumerate(points) if j != i):
+            keep.append(i)
+    return sorted(keep, key=lambda i: points[i][0])
+
+
+def plot(path, rows):
+    """SSIM against render time (log ratio to the curves), Pillow only: the Pareto front joined in red."""
+    from PIL import Image, ImageDraw
+    w, h, m = 720, 480, 60
+    img = Image.new("RGB", (w, h), "white")
+    d = ImageDraw.Draw(img)
+    pts = [(math.log10(max(r["render_ratio"], 1e-3)), r["ssim"]) for r in rows]
+    x0, x1 = min(p[0] for p in pts) - 0.1, max(max(p[0] for p in pts), 0.0) + 0.1
+    y0, y1 = min(min(p[1] for p in pts), 0.5) - 0.02, 1.0
+    to = lambda p: (m + (p[0] - x0) / (x1 - x0) * (w - 2 * m), h - m - (p[1] - y0) / (y1 - y0) * (h - 2 * m))   # noqa: E731
+    d.rectangle([m, m, w - m, h - m], outline="black")
+    d.text((w // 2 - 110, h - m + 25), "render time / curves render (log10)", fill="black")
+    d.text((8, m - 20), "SSIM against the curves (EEVEE, 2x downsampled)", fill="black")
+    for tick in np.arange(math.floor(x0 * 2) / 2, x1 + 1e-9, 0.5):
+        x, _ = to((tick, y0))
+        d.line([x, h - m, x, h - m + 5], fill="black")
+        d.text((x - 12, h - m + 8), f"{10 ** tick:.2g}x", fill="black")
+    for tick in np.arange(math.ceil(y0 * 20) / 20, y1 + 1e-9, 0.05):
+        _, y = to((x0, tick))
+        d.line([m - 5, y, m, y], fill="black")
+        d.text((m - 40, y - 6), f"{tick:.2f}", fill="black")
+    front = pareto(pts)
+    d.line([to(pts[i]) for i in front], fill="red", width=2) if len(front) > 1 else None
+    for i, (p, r) in enumerate(zip(pts, rows)):
+        x, y = to(p)
+        colour = "red" if i in front else "navy"
+        d.ellipse([x - 4, y - 4, x + 4, y + 4], fill=colour)
+        d.text((x + 6, y - 6), r["config"], fill=colour)
+    x, _ = to((0.0, y0))
+    d.line([x, m, x, h - m], fill="grey")
+    img.save(path)
+
+
+if __name__ == "__main__":
+    code = main()
+    sys.stdout.flush()
+    sys.exit(code)
