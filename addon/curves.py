@@ -12,6 +12,7 @@ from ..furgen import curves as C
 from ..shaders import attributes as A
 from ..shaders import materials as M
 from . import geometry as G
+from .arrays import attribute
 
 DEFAULT_CURVE_LIMIT = 2_000_000
 CURVES_ROLE = "Curves"
@@ -22,33 +23,19 @@ STRAND = "pelt_strand"      # curve int: which of the tile's FurGen strands this
 def _measured_skin(fur):
     """The skin exactly as the coat's node tree sees it (its Measure output): positions in the coat's
     space, UVs in tiles (pelt_uv, per corner), the top shell's offset (pelt_lift), the skin normal and
-    the density mask, per point. Read once, then the modifier is put back."""
-    mod = fur.modifiers["Pelt"]
-    G.set_input(mod, "Measure", True)
-    fur.update_tag()
-    try:
-        dg = bpy.context.evaluated_depsgraph_get()
-        me = fur.evaluated_get(dg).data
-        n, loops = len(me.vertices), len(me.loops)
-
-        def get(name, width, domain_len):
-            a = np.empty(domain_len * width, np.float32)
-            me.attributes[name].data.foreach_get("vector" if width > 1 else "value", a)
-            return a.reshape(-1, width) if width > 1 else a
-
-        pos = np.empty(n * 3, np.float32)
+    the density mask, per point."""
+    with G.measuring([fur]):
+        me = fur.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+        pos = np.empty(len(me.vertices) * 3, np.float32)
         me.vertices.foreach_get("co", pos)
         me.calc_loop_triangles()
         tris = np.empty(len(me.loop_triangles) * 3, np.int32)
         me.loop_triangles.foreach_get("loops", tris)
-        corner_vert = np.empty(loops, np.int32)
+        corner_vert = np.empty(len(me.loops), np.int32)
         me.loops.foreach_get("vertex_index", corner_vert)
         return {"pos": pos.reshape(-1, 3), "tri_loops": tris.reshape(-1, 3), "corner_vert": corner_vert,
-                "uv": get(A.UV, 2, loops), "lift": get(A.LIFT, 3, n), "normal": get(A.BASE_NORMAL, 3, n),
-                "density": get(A.DENSITY, 1, n)}
-    finally:
-        G.set_input(mod, "Measure", False)
-        fur.update_tag()
+                "uv": attribute(me, A.UV, 2), "lift": attribute(me, A.LIFT, 3),
+                "normal": attribute(me, A.BASE_NORMAL, 3), "density": attribute(me, A.DENSITY)}
 
 
 def plan(fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None):

@@ -468,25 +468,19 @@ def scan_shot(scene, furs=None) -> dict:
     hi = max(b for _, b in frames.values())
     current = scene.frame_current, scene.frame_subframe
     needs = {f.name: [] for f in todo}
-    mods = [f.modifiers["Pelt"] for f in todo]
-    for f, mod in zip(todo, mods):
-        G.set_input(mod, "Measure", True)
-        f.update_tag()   # an ID-property write does not tag the object by itself
     try:
-        for frame in range(lo, hi + 1):
-            scene.frame_set(frame)
-            dg = bpy.context.evaluated_depsgraph_get()
-            for f in todo:
-                a, b = frames[f.name]
-                if a <= frame <= b:
-                    me = f.evaluated_get(dg).data
-                    attr = me.attributes.get(A.NEED)
-                    if attr is not None and len(attr.data):
-                        needs[f.name].append(attr.data[0].value)
+        with G.measuring(todo):
+            for frame in range(lo, hi + 1):
+                scene.frame_set(frame)
+                dg = bpy.context.evaluated_depsgraph_get()
+                for f in todo:
+                    a, b = frames[f.name]
+                    if a <= frame <= b:
+                        me = f.evaluated_get(dg).data
+                        attr = me.attributes.get(A.NEED)
+                        if attr is not None and len(attr.data):
+                            needs[f.name].append(attr.data[0].value)
     finally:
-        for f, mod in zip(todo, mods):
-            G.set_input(mod, "Measure", False)
-            f.update_tag()
         scene.frame_set(current[0], subframe=current[1])
     out = {}
     for f in todo:
@@ -648,7 +642,7 @@ def bake_to_mesh(context, fur, export_ready=False):
         if fur.pelt.color_image is None or fur.pelt.fin_image is None or not fur.pelt.shell_images:
             bpy.data.meshes.remove(mesh)
             raise PeltError(f"'{fur.name}' has no baked textures to export; use Rebuild Fur first")
-        stats = GLTF.make_export_ready(fur, mesh)
+        stats = GLTF.make_export_ready(fur, mesh, _baked_slices(fur))
         bpy.data.meshes.remove(mesh)
         mesh = stats["mesh"]
     old = fur.data
@@ -717,8 +711,9 @@ def export_gltf(context, fur, filepath, include_surface=True) -> dict:
             bpy.data.meshes.remove(data)
         _drop_orphans(items)
         fur.name = name
+        chosen = set(selected)
         for o in bpy.context.view_layer.objects:
-            o.select_set(o in selected)
+            o.select_set(o in chosen)
         context.view_layer.objects.active = active
     stats = {k: v for k, v in stats.items() if k in ("textures", "texture_bytes", "draw_calls")}
     return dict(stats, glb=path + ".glb", lut=lut_path if fur.pelt.lut is not None else None)

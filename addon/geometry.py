@@ -8,6 +8,8 @@ of the image that holds its slice, and realises shells and fins once.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import bpy
 
 from ..shaders import attributes as A
@@ -478,6 +480,23 @@ def set_input(modifier, name, value):
     """Set a modifier input by its interface name."""
     item = modifier.node_group.interface.items_tree[name]
     modifier[item.identifier] = value
+
+
+@contextmanager
+def measuring(furs):
+    """While inside, each coat of ``furs`` outputs only its measured skin (its Measure input): the
+    skin as the node tree sees it, with the wanted shell count and the top shell's lift. An ID-property
+    write does not tag the object by itself, hence the update tags."""
+    mods = [f.modifiers["Pelt"] for f in furs]
+    for f, mod in zip(furs, mods):
+        set_input(mod, "Measure", True)
+        f.update_tag()
+    try:
+        yield
+    finally:
+        for f, mod in zip(furs, mods):
+            set_input(mod, "Measure", False)
+            f.update_tag()
 
 
 def get_input(modifier, name):

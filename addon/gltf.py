@@ -17,21 +17,10 @@ import bpy
 from ..furgen import export as X
 from ..shaders import attributes as A
 from . import bake as B
+from .arrays import attribute, pixels
 
 EXPORT_ROLE = "Export"
 HAIR_TANGENT = "_HAIR_TANGENT"   # point vector (object space): the mean hair direction, for an engine's sheen
-
-
-def _point(mesh, name, width=1):
-    a = np.empty(len(mesh.vertices) * width, np.float32)
-    mesh.attributes[name].data.foreach_get("vector" if width == 3 else "value", a)
-    return a.reshape(-1, width) if width > 1 else a
-
-
-def _pixels(im) -> np.ndarray:
-    a = np.empty(im.size[0] * im.size[1] * 4, np.float32)
-    im.pixels.foreach_get(a)
-    return a.reshape(im.size[1], im.size[0], 4)
 
 
 def _image(name, rgba, existing=None):
@@ -96,10 +85,8 @@ def _faces(mesh):
     return start, total, loops, kind, first
 
 
-def _tilt(mesh) -> float:
-    """The hairs' mean angle from the skin normal (radians), from the direction the lighting uses."""
-    t = _point(mesh, A.TANGENT, 3)
-    n = _point(mesh, A.BASE_NORMAL, 3)
+def _tilt(t, n) -> float:
+    """The hairs' mean angle from the skin normal (radians), from the direction the lighting uses (t)."""
     cos = (t * n).sum(axis=1) / np.maximum(np.linalg.norm(t, axis=1) * np.linalg.norm(n, axis=1), 1e-12)
     return float(np.arccos(np.clip(cos.mean(), 0.0, 1.0)))
 
@@ -116,23 +103,23 @@ def shell_plan(kind, face_height, face_weight, slices):
     return keep, slot[keep], drawn
 
 
-def make_export_ready(fur, mesh) -> dict:
+def make_export_ready(fur, mesh, slices) -> dict:
     """A new mesh from ``mesh`` (a coat's baked geometry) for export, with its images and materials, and
     what it costs: {"mesh", "shell_images", "shell_materials", "fin_image", "fin_material", "textures",
     "texture_bytes", "draw_calls"} (one primitive per material: draw calls = materials)."""
     s = fur.pelt
-    slices = int(s.baked_slices or s.slices)
     start, total, loops, kind, first = _faces(mesh)
-    height, weight, fill = (_point(mesh, name) for name in (A.HEIGHT, A.WEIGHT, A.FILL))
+    height, weight, fill = (attribute(mesh, name) for name in (A.HEIGHT, A.WEIGHT, A.FILL))
+    tangent, normal = attribute(mesh, A.TANGENT, 3), attribute(mesh, A.BASE_NORMAL, 3)
     keep, slot, drawn = shell_plan(kind, height[first], weight[first], slices)
     # one face of each drawn shell gives its weight and fill (uniform over a shell)
     shell_faces = np.flatnonzero(keep & (kind == A.KIND_SHELL))
     per_slot = np.full(len(drawn), -1)
     per_slot[slot[kind[keep] == A.KIND_SHELL]] = shell_faces
     look = dict(root=tuple(s.root_color), tip=tuple(s.tip_color), self_shadow=float(s.self_shadow))
-    sheen = float(s.sheen_strength) * X.sheen_average(_pixels(s.lut), _tilt(mesh)) if s.lut is not None else 0.0
-    colour = _pixels(s.color_image)
-    groups = [_pixels(r.image) for r in s.shell_images]
+    sheen = float(s.sheen_strength) * X.sheen_average(pixels(s.lut), _tilt(tangent, normal)) if s.lut is not None else 0.0
+    colour = pixels(s.color_image)
+    groups = [pixels(r.image) for r in s.shell_images]
     images, materials = [], []
     fin_image = fin_material = None
     for j, k in enumerate(drawn):
@@ -144,11 +131,11 @@ def make_export_ready(fur, mesh) -> dict:
         materials.append(_material(f"Pelt {fur.name} Export Shell {j}", images[-1]))
         _extras(materials[-1], fur, float(height[f]), sheen)
     if (kind == A.KIND_FIN).any():
-        rgba = X.fin_texture(_pixels(s.fin_image), s.fin_brightness, sheen=sheen, **look)
+        rgba = X.fin_texture(pixels(s.fin_image), s.fin_brightness, sheen=sheen, **look)
         fin_image = _image(f"Pelt {fur.name} Export Fin", rgba)
         fin_material = _material(f"Pelt {fur.name} Export Fin", fin_image)
         _extras(fin_material, fur, None, sheen)
-    new = _compact(mesh, start, total, loops, keep, slot, f"{fur.name} Export")
+    new = _compact(mesh, start, total, loops, keep, slot, tangent, normal, f"{fur.name} Export")
     for m in materials + ([fin_material] if fin_material else []):
         new.materials.append(m)
     every = images + ([fin_image] if fin_image else [])
@@ -157,7 +144,7 @@ def make_export_ready(fur, mesh) -> dict:
             "texture_bytes": sum(B.image_bytes(im) for im in every), "draw_calls": len(new.materials)}
 
 
-def _compact(mesh, start, total, loops, keep, slot, name):
+def _compact(mesh, start, total, loops, keep, slot, tangent, normal, name):
     """A new mesh of the kept faces, sorted by material slot (the exporter's primitive order), with the
     coat's UVs and the skin's normals (the live materials shade every card with them)."""
     order = np.flatnonzero(keep)[np.argsort(slot, kind="stable")]
@@ -168,10 +155,9 @@ def _compact(mesh, start, total, loops, keep, slot, name):
     used, new_loops = np.unique(old_verts, return_inverse=True)
     co = np.empty(len(mesh.vertices) * 3, np.float32)
     mesh.vertices.foreach_get("co", co)
-    uv = np.empty(len(mesh.loops) * 2, np.float32)
-    mesh.attributes[A.UV].data.foreach_get("vector", uv)
-    tangent = _point(mesh, A.TANGENT, 3)[used]
-    normals = _point(mesh, A.BASE_NORMAL, 3)[used]
+    uv = attribute(mesh, A.UV, 2)
+    tangent = tangent[used]
+    normals = normal[used]
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
     new = bpy.data.meshes.new(name)
     new.vertices.add(len(used))
@@ -183,7 +169,7 @@ def _compact(mesh, start, total, loops, keep, slot, name):
     new.polygons.foreach_set("material_index", slot.astype(np.int32))
     new.update(calc_edges=True)
     layer = new.uv_layers.new(name="UVMap")
-    layer.uv.foreach_set("vector", uv.reshape(-1, 2)[loop_ids].ravel())
+    layer.uv.foreach_set("vector", uv[loop_ids].ravel())
     new.polygons.foreach_set("use_smooth", np.ones(len(order), bool))
     new.normals_split_custom_set_from_vertices(normals)
     # the hair direction an engine's sheen needs (glTF's exporter writes "_" attributes on request)

@@ -1,4 +1,5 @@
-"""Operators: add, rebuild, remove and bake fur. Expected problems are reported, never raised."""
+"""Operators: add, rebuild, remove and bake fur; refresh lights, measure shots, convert to curves, export
+glTF. Expected problems are reported, never raised."""
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty

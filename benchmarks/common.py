@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,3 +31,19 @@ def demo_file(*flags: str) -> str:
     out = Path(tempfile.mkdtemp(prefix="pelt-demo-"))
     subprocess.run([sys.executable, str(ROOT / "scripts" / "demo.py"), *flags, "--out", str(out)], check=True, capture_output=True)
     return str(out / "bear.blend")
+
+
+def evaluate(obj, repeat=3):
+    """Median seconds to re-evaluate ``obj``, and its evaluated size (mesh vertices or curve points)."""
+    import bpy
+    import numpy as np
+    dg = bpy.context.evaluated_depsgraph_get()
+    times = []
+    for _ in range(repeat):
+        obj.update_tag()
+        t = time.perf_counter()
+        dg.update()
+        data = obj.evaluated_get(dg).data
+        n = len(data.vertices) if obj.type == "MESH" else len(data.points)
+        times.append(time.perf_counter() - t)
+    return float(np.median(times)), n

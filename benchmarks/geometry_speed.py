@@ -19,24 +19,11 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from benchmarks.common import install  # noqa: E402  (sets the user folder before bpy)
+from benchmarks.common import evaluate, install  # noqa: E402  (sets the user folder before bpy)
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
-
-
-def evaluate(obj, repeat=3):
-    """Median seconds to re-evaluate ``obj`` and its vertex count."""
-    dg = bpy.context.evaluated_depsgraph_get()
-    times = []
-    for _ in range(repeat):
-        obj.update_tag()
-        t = time.perf_counter()
-        dg.update()
-        n = len(obj.evaluated_get(dg).data.vertices)
-        times.append(time.perf_counter() - t)
-    return float(np.median(times)), n  # noqa: RET504
 
 
 def surface(segments, rings):

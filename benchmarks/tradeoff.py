@@ -27,12 +27,11 @@ import argparse
 import csv
 import math
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from benchmarks.common import ROOT, install  # noqa: E402  (sets the user folder before bpy)
+from benchmarks.common import ROOT, evaluate, install  # noqa: E402  (sets the user folder before bpy)
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
@@ -77,15 +76,6 @@ def cost(pelt, fur):
     nbytes = sum(pelt.addon.bake.image_bytes(im) for im in images)
     materials = len([x for x in owned if isinstance(x, bpy.types.Material)])
     return len(images), nbytes / 2**20, materials
-
-
-def evaluate(obj):
-    dg = bpy.context.evaluated_depsgraph_get()
-    obj.update_tag()
-    t = time.perf_counter()
-    dg.update()
-    n = len(obj.evaluated_get(dg).data.vertices) if obj.type == "MESH" else len(obj.evaluated_get(dg).data.points)
-    return time.perf_counter() - t, n
 
 
 TWICE = True   # --quick renders each image once (the later-frame time is then the first's)
@@ -175,7 +165,7 @@ def main(argv=None):
         aim(scene.camera, location, target)
         # the reference: curves alone over the same skin, in both engines, and the curves' own ceiling
         fur.hide_render, curves.hide_render = True, False
-        t_eval, n_curve_pts = evaluate(curves)
+        t_eval, n_curve_pts = evaluate(curves, repeat=1)
         ref, ref_first, ref_later = shoot(scene, size, samples, EEVEE)
         ref_cycles, cyc_first, cyc_later = shoot(scene, size, samples * 4, "CYCLES")
         curves.hide_render, other.hide_render = True, False
@@ -198,7 +188,7 @@ def main(argv=None):
             ("default", dict(BASE)), ("64 shells", dict(BASE, auto_shells=False, shells=64))]
         for name, settings in configs:
             apply(fur, settings, resolution)
-            t_eval, n = evaluate(fur)
+            t_eval, n = evaluate(fur, repeat=1)
             img, first, later = shoot(scene, size, samples, EEVEE)
             ssim, colour, iou = compare(img, ref, body)
             textures, mib, materials = cost(pelt, fur)

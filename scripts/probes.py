@@ -161,8 +161,8 @@ PROBES = [
           "    slot = np.where(fin, len(drawn), len(drawn) - 1 - np.searchsorted(drawn, slice_of))",
           ("tests/test_export.py::test_export_names_a_texture_for_every_shell_and_blends",)),
     Probe("export sheen averaged over every direction", "addon/gltf.py",
-          "X.sheen_average(_pixels(s.lut), _tilt(mesh))",
-          "float((_pixels(s.lut)[..., 1] + 0.5 * _pixels(s.lut)[..., 2]).mean())",   # every direction alike
+          "X.sheen_average(pixels(s.lut), _tilt(tangent, normal))",
+          "float((pixels(s.lut)[..., 1] + 0.5 * pixels(s.lut)[..., 2]).mean())",   # every direction alike
           ("tests/test_export.py::test_reimported_export_is_still_fur",)),
     # --- curves and the one hair direction --------------------------------------------------------
     Probe("direction field in object space", "addon/geometry.py",

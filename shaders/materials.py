@@ -272,9 +272,11 @@ def _material(name, existing=None):
     return mat
 
 
-def _common(t: Tree, lights, tangent=None):
+def _common(t: Tree, lights, tangent=None, fixed=None):
     """Attribute nodes, the lights group and the shading group every fur material shares. ``tangent``:
-    a world-space hair direction socket (default: the coat's pelt_tangent attribute)."""
+    a world-space hair direction socket (default: the coat's pelt_tangent attribute); ``fixed``: look
+    inputs held at a constant instead of read from the object ({socket name: value})."""
+    fixed = fixed or {}
     def attr(name):
         return t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=name)
 
@@ -298,7 +300,11 @@ def _common(t: Tree, lights, tangent=None):
     # The look comes from the coat object's own custom properties (object attributes): a change is a
     # uniform to EEVEE, no shader rebuild; coats differing only in look share one material; and a file
     # renders without Pelt, which is not needed to read them.
+    for socket_name, value in fixed.items():
+        shade.inputs[socket_name].default_value = value
     for socket_name, key, _default in SETTINGS:
+        if socket_name in fixed:
+            continue
         look = t.node("ShaderNodeAttribute", attribute_type="OBJECT", attribute_name=look_attribute(key))
         t.link(look.outputs["Color"] if socket_name.endswith("Color") else look.outputs["Fac"], shade.inputs[socket_name])
     for target, socket in (("EEVEE", "Shader"), ("CYCLES", "Cycles Shader")):
@@ -374,15 +380,13 @@ def curves_material(name, lights, brightness_attribute="pelt_brightness", existi
     a different shading model."""
     mat = _material(name, existing)
     t = Tree(mat.node_tree)
-    shade, _uv, _height = _common(t, lights, tangent=t.node("ShaderNodeNewGeometry").outputs["Tangent"])
+    # a strand never fades by viewing angle as a shell does
+    shade, _uv, _height = _common(t, lights, tangent=t.node("ShaderNodeNewGeometry").outputs["Tangent"],
+                                  fixed={"Shell Fade Angle": 0.0})
     bright = t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=brightness_attribute)
     t.link(bright.outputs["Fac"], shade.inputs["Brightness"])
     shade.inputs["Coverage"].default_value = 1.0
     shade.inputs["Is Fin"].default_value = 0.0
-    for link in list(mat.node_tree.links):   # a strand never fades by viewing angle as a shell does
-        if link.to_node == shade and link.to_socket.name == "Shell Fade Angle":
-            mat.node_tree.links.remove(link)
-    shade.inputs["Shell Fade Angle"].default_value = 0.0
     return mat
 
 

@@ -213,3 +213,33 @@ def skin_sphere(segments=32, rings=16, colour=None):
         mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (*colour, 1.0)
         s.data.materials.append(mat)
     return s
+
+
+# Renders a saved .blend in a fresh process whose user folder never had Pelt: argv[1] the file, argv[2]
+# the image to write.
+RENDER_WITHOUT_PELT = """
+import os, sys, tempfile
+os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp()   # a user folder where Pelt was never installed
+import bpy
+bpy.ops.wm.open_mainfile(filepath=sys.argv[1], load_ui=False)
+assert not any(name.endswith("pelt") for name in bpy.context.preferences.addons.keys())
+assert not hasattr(bpy.types, "PELT_OT_add_fur")
+bpy.context.scene.render.filepath = sys.argv[2]
+bpy.ops.render.render(write_still=True)
+"""
+
+
+def one_bone_rig(scene, obj):
+    """An armature with one bone along z that deforms every vertex of ``obj``; returns its pose bone."""
+    import bpy
+    arm = bpy.data.objects.new("Rig", bpy.data.armatures.new("Rig"))
+    scene.collection.objects.link(arm)
+    bpy.context.view_layer.objects.active = arm
+    bpy.ops.object.mode_set(mode="EDIT")
+    bone = arm.data.edit_bones.new("b")
+    bone.head, bone.tail = (0, 0, -1), (0, 0, 1)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    group = obj.vertex_groups.new(name="b")
+    group.add(list(range(len(obj.data.vertices))), 1.0, "REPLACE")
+    obj.modifiers.new("Arm", "ARMATURE").object = arm
+    return arm.pose.bones["b"]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from benchmarks import metrics
-from helpers import activate, bare_stage, render_image, sphere
+from helpers import activate, bare_stage, one_bone_rig, render_image, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
@@ -30,17 +30,7 @@ def rigged_sphere(scene):
     import bpy
     s = sphere(24, 12)
     bpy.ops.object.shade_smooth()
-    arm = bpy.data.objects.new("Rig", bpy.data.armatures.new("Rig"))
-    scene.collection.objects.link(arm)
-    bpy.context.view_layer.objects.active = arm
-    bpy.ops.object.mode_set(mode="EDIT")
-    bone = arm.data.edit_bones.new("b")
-    bone.head, bone.tail = (0, 0, -1), (0, 0, 1)
-    bpy.ops.object.mode_set(mode="OBJECT")
-    g = s.vertex_groups.new(name="b")
-    g.add(list(range(len(s.data.vertices))), 1.0, "REPLACE")
-    s.modifiers.new("Arm", "ARMATURE").object = arm
-    pb = arm.pose.bones["b"]
+    pb = one_bone_rig(scene, s)
     for frame, x, y in ((1, -0.5, 0.0), (2, 0.5, -1.5)):   # bone space: y runs along the bone (world z)
         pb.location = (x, 0.0, y)
         pb.keyframe_insert("location", frame=frame)

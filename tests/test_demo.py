@@ -8,6 +8,7 @@ import pytest
 
 from benchmarks import metrics
 from conftest import ROOT
+from helpers import RENDER_WITHOUT_PELT
 
 
 def run_demo(out, *extra):
@@ -69,16 +70,6 @@ def test_head_turn_with_motion_blur_shows_no_pops(tmp_path):
     assert auto.max() <= 1.5 * fixed.max() + 0.01, (auto.max(), fixed.max())
 
 
-RENDER_WITHOUT_PELT = """
-import os, sys, tempfile
-os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp()   # a user folder where Pelt was never installed
-import bpy
-bpy.ops.wm.open_mainfile(filepath=sys.argv[1], load_ui=False)
-assert not any(name.endswith("pelt") for name in bpy.context.preferences.addons.keys())
-assert not hasattr(bpy.types, "PELT_OT_add_fur")
-bpy.context.scene.render.filepath = sys.argv[2]
-bpy.ops.render.render(write_still=True)
-"""
 
 
 @pytest.mark.render

@@ -1,7 +1,6 @@
 """Bake for glTF: the exported file is still fur when Blender's own importer reads it back, without Pelt."""
 
 import json
-import math
 import struct
 import subprocess
 import sys

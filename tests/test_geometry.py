@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from helpers import RenderCounts, activate, attribute, black_world, datablock_names, evaluated, mesh_object, positions, sphere
+from helpers import RENDER_WITHOUT_PELT, RenderCounts, activate, attribute, black_world, datablock_names, evaluated, mesh_object, one_bone_rig, positions, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
@@ -327,15 +327,20 @@ def _adaptive_counts(scene, fur, frames):
     return out
 
 
-def test_stable_topology_over_a_camera_move_in_renders():
+def _flying_shot(frames, near, far):
+    """A shot of ``frames`` frames whose camera flies from ``far`` to ``near`` at a sphere with an Auto coat."""
     import bpy
     scene = bpy.context.scene
-    scene.frame_start, scene.frame_end = 1, 48
+    scene.frame_start, scene.frame_end = 1, frames
     s = sphere(16, 8)
     cam = scene.camera
-    _fly(cam, 48, near=3.0, far=20.0)
+    _fly(cam, frames, near=near, far=far)
     add_fur(s, shells=32, auto_shells=True)
-    fur = coat(s)
+    return scene, s, cam, coat(s)
+
+
+def test_stable_topology_over_a_camera_move_in_renders():
+    scene, s, cam, fur = _flying_shot(48, near=3.0, far=20.0)
     assert fur.pelt.stable_mode == "RENDERS"
     per_frame = _adaptive_counts(scene, fur, range(1, 49))
     assert per_frame[0] < per_frame[-1]                      # the adaptive coat changes every few frames
@@ -362,13 +367,7 @@ def test_stable_topology_over_a_camera_move_in_renders():
 
 def test_stable_count_follows_shot_changes():
     import bpy
-    scene = bpy.context.scene
-    scene.frame_start, scene.frame_end = 1, 20
-    s = sphere(16, 8)
-    cam = scene.camera
-    _fly(cam, 20, near=6.0, far=20.0)
-    add_fur(s, shells=32, auto_shells=True)
-    fur = coat(s)
+    scene, s, cam, fur = _flying_shot(20, near=6.0, far=20.0)
     first = fur.pelt.stable_shells
     # the shot gets longer and its camera closer: stale until the next render or save re-measures it
     aim_camera(cam, 2.5)
@@ -391,17 +390,7 @@ def test_stable_topology_under_an_armature():
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = 1, 48
     s = sphere(16, 8)
-    arm = bpy.data.objects.new("Rig", bpy.data.armatures.new("Rig"))
-    scene.collection.objects.link(arm)
-    bpy.context.view_layer.objects.active = arm
-    bpy.ops.object.mode_set(mode="EDIT")
-    bone = arm.data.edit_bones.new("b")
-    bone.head, bone.tail = (0, 0, -1), (0, 0, 1)
-    bpy.ops.object.mode_set(mode="OBJECT")
-    g = s.vertex_groups.new(name="b")
-    g.add(list(range(len(s.data.vertices))), 1.0, "REPLACE")
-    s.modifiers.new("Arm", "ARMATURE").object = arm
-    pb = arm.pose.bones["b"]
+    pb = one_bone_rig(scene, s)
     for frame, z in ((1, 0.0), (48, 2.0)):
         pb.location = (0, 0, z)          # the surface walks towards the camera: more shells wanted
         pb.keyframe_insert("location", frame=frame)
@@ -640,16 +629,6 @@ def test_bake_to_mesh_keeps_uvs_attributes_and_materials():
     assert len(evaluated(other).vertices) > 0
 
 
-RENDER_WITHOUT_PELT = """
-import os, sys, tempfile
-os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp()   # a user folder where Pelt was never installed
-import bpy, numpy as np
-bpy.ops.wm.open_mainfile(filepath=sys.argv[1], load_ui=False)
-assert not any(name.endswith("pelt") for name in bpy.context.preferences.addons.keys())
-assert not hasattr(bpy.types, "PELT_OT_add_fur")
-bpy.context.scene.render.filepath = sys.argv[2]
-bpy.ops.render.render(write_still=True)
-"""
 
 
 @pytest.mark.render

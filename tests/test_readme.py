@@ -8,9 +8,7 @@ no ``blender`` binary here: its commands run their closest equivalent, said in e
 
 import os
 import re
-import shutil
 import subprocess
-import sys
 
 import pytest
 

@@ -1,0 +1,20 @@
+"""Blender data as contiguous numpy arrays (foreach_get): mesh attributes and image pixels."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def attribute(mesh, name, width=1) -> np.ndarray:
+    """Attribute ``name`` of ``mesh``: (n,) for width 1, else (n, width); vectors and 2-D vectors alike."""
+    data = mesh.attributes[name].data
+    a = np.empty(len(data) * width, np.float32)
+    data.foreach_get("vector" if width > 1 else "value", a)
+    return a.reshape(-1, width) if width > 1 else a
+
+
+def pixels(im) -> np.ndarray:
+    """An image's pixels, (height, width, 4) float32, row 0 at the bottom."""
+    a = np.empty(im.size[0] * im.size[1] * 4, np.float32)
+    im.pixels.foreach_get(a)
+    return a.reshape(im.size[1], im.size[0], 4)
