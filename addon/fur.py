@@ -148,7 +148,7 @@ def owned(fur):
     """Every datablock ``fur`` points to."""
     s = fur.pelt
     out = textures_of(fur) + materials_of(fur)
-    out += [x for x in (s.lut, s.lights, s.wrapper) if x is not None]
+    out += [x for x in (s.lut, s.lights, s.wrapper, s.shadow_material) if x is not None]
     return out
 
 
@@ -327,6 +327,7 @@ def build(context, fur, progress=None):
     M.apply_look(fur, material_settings(s))
     sync_geometry(fur)
     _focal_driver(fur, context.scene)
+    sync_shadows(fur)
     check_cycles_bounces(context.scene, fur)
     _drop_orphans(before)
     scan_shot(context.scene, [fur])
@@ -397,23 +398,116 @@ def sync_geometry(fur):
         "Fins": s.fins, "Silhouette Fins": s.silhouette_fins, "Fin Fade Angle": s.fin_fade_angle,
         "Density Mask": s.density_mask, "Length Map": s.length_map, "UV Map": s.uv_map,
         "Tile Size": s.tile_size, "UV Scale": s.uv_scale, "Lean": s.lean, "Comb Angle": s.comb_angle,
-        "Comb Map": s.comb_map,
+        "Comb Map": s.comb_map, "Camera Culling": s.camera_culling, "Cull Margin": s.cull_margin,
     }
     for name, value in values.items():
         G.set_input(mod, name, value)
+    proxy = s.shadow_proxy.modifiers.get(PROXY_MODIFIER) if s.shadow_proxy is not None else None
+    if proxy is not None and proxy.node_group is not None:   # the proxy stands for the whole coat: never culled
+        for name, value in dict(values, **{"Camera Culling": False, "Material": s.shadow_material}).items():
+            G.set_input(proxy, name, value)
+        s.shadow_proxy.update_tag()
     check_cycles_bounces(bpy.context.scene, fur)   # more shells may need more transparent bounces
     fur.update_tag()
 
 
+DRIVEN = ("Focal Pixels", "Frame Width", "Frame Height")
+
+
 def _focal_driver(fur, scene):
-    """Focal length in pixels from the scene camera and render size: a simple expression (no camera:
-    every variable reads 0, and max() keeps it from dividing by zero)."""
+    """Focal length and frame size in pixels from the scene camera and render size: simple expressions
+    (no camera: every variable reads 0, and max() keeps the focal length from dividing by zero)."""
     mod = fur.modifiers["Pelt"]
     add_driver(fur, G.input_path(mod, "Focal Pixels"),
                [(name, "SCENE", scene, path) for name, path in (
                    ("lens", "camera.data.lens"), ("sensor", "camera.data.sensor_width"),
                    ("resx", "render.resolution_x"), ("pct", "render.resolution_percentage"))],
                "lens * resx * pct / max(sensor * 100, 1e-6)")
+    for name, axis in (("Frame Width", "x"), ("Frame Height", "y")):
+        add_driver(fur, G.input_path(mod, name),
+                   [("res", "SCENE", scene, f"render.resolution_{axis}"), ("pct", "SCENE", scene, "render.resolution_percentage")],
+                   "res * pct / 100")
+
+
+# --- fur shadows ----------------------------------------------------------------------------------
+
+PROXY_MODIFIER = "Pelt Shadow"
+PROXY = "pelt_shadow_proxy"   # ID property on a shadow proxy object
+
+
+def sync_shadows(fur):
+    """Make what casts the coat's shadows match its Fur Shadows mode: the coat itself (Full), a
+    shadow-only proxy object (Proxy) or nothing (None)."""
+    s = fur.pelt
+    fur.visible_shadow = s.fur_shadows == "FULL"
+    if s.fur_shadows == "PROXY":
+        _make_proxy(fur)
+        sync_geometry(fur)
+    else:
+        _drop_proxy(fur)
+
+
+def _make_proxy(fur):
+    s = fur.pelt
+    label = _label(fur)
+    mat = M.shadow_material(datablock_name(label, "Shadow"), existing=s.shadow_material)
+    mat[B.ROLE] = "Shadow"
+    s.shadow_material = mat
+    proxy = s.shadow_proxy
+    if proxy is None:
+        proxy = bpy.data.objects.new(f"{fur.name} Shadow", bpy.data.meshes.new(f"{fur.name} Shadow"))
+        for coll in fur.users_collection:
+            coll.objects.link(proxy)
+        proxy.parent = s.surface
+        proxy.matrix_parent_inverse.identity()
+        proxy.matrix_basis.identity()
+        proxy[PROXY] = True
+        s.shadow_proxy = proxy
+    # seen by shadow rays only; not drawn in viewports (the workbench would show a solid shell)
+    for ray in ("camera", "diffuse", "glossy", "transmission", "volume_scatter"):
+        setattr(proxy, f"visible_{ray}", False)
+    proxy.visible_shadow = True
+    proxy.hide_viewport = True
+    proxy.hide_select = True
+    mod = proxy.modifiers.get(PROXY_MODIFIER) or proxy.modifiers.new(PROXY_MODIFIER, "NODES")
+    mod.node_group = G.proxy_group()
+
+
+def _drop_proxy(fur):
+    s = fur.pelt
+    proxy, mat = s.shadow_proxy, s.shadow_material
+    s.shadow_proxy = None
+    s.shadow_material = None
+    if proxy is not None:
+        mesh = proxy.data
+        bpy.data.objects.remove(proxy)
+        if mesh is not None and mesh.users == 0:
+            bpy.data.meshes.remove(mesh)
+    if mat is not None:
+        _drop_orphans([mat])
+    group = G.find_proxy_group()
+    if group is not None and group.users == 0:
+        bpy.data.node_groups.remove(group)
+
+
+def _bake_proxy(context, fur):
+    """A baked coat keeps its shadow: the proxy becomes a plain mesh of what it evaluates to."""
+    proxy = fur.pelt.shadow_proxy
+    if proxy is None or proxy.modifiers.get(PROXY_MODIFIER) is None:
+        return
+    proxy.hide_viewport = False   # evaluated only where it is drawn
+    try:
+        dg = context.evaluated_depsgraph_get()
+        dg.update()
+        mesh = bpy.data.meshes.new_from_object(proxy.evaluated_get(dg), depsgraph=dg)
+    finally:
+        proxy.hide_viewport = True
+    old = proxy.data
+    proxy.modifiers.remove(proxy.modifiers[PROXY_MODIFIER])
+    proxy.data = mesh
+    mesh.name = f"{proxy.name} Baked"
+    if old.users == 0:
+        bpy.data.meshes.remove(old)
 
 
 def check_cycles_bounces(scene, fur):
@@ -560,8 +654,9 @@ def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFA
         s.root_color = params.root_color
         s.tip_color = params.tip_color
         s.comb_angle = math.radians(params.azimuth.mean_hint(furgen.SPECS["azimuth"]))
+        s.fur_shadows = s.fur_shadows   # set, not defaulted: files from before Fur Shadows are told apart by this
         for key in ("auto_shells", "min_shells", "pixels_per_shell", "fins", "silhouette_fins", "stable_mode",
-                    "density_mask", "length_map", "seed", "texture_lod"):
+                    "density_mask", "length_map", "seed", "texture_lod", "fur_shadows", "camera_culling", "cull_margin"):
             if key in overrides:
                 setattr(s, key, overrides[key])
         s.uv_map = overrides.get("uv_map") or (surface.data.uv_layers.active.name if surface.data.uv_layers.active else "")
@@ -592,6 +687,7 @@ def _rename_for(heir, items):
 
 def remove(fur):
     """Delete a coat and every datablock it points to that no other holder points to."""
+    _drop_proxy(fur)
     items = owned(fur)
     others = sharers(fur)
     name = fur.name
@@ -604,7 +700,7 @@ def remove(fur):
         _rename_for(heir, [x for x in owned(heir) if x in items and x.name.startswith(f"Pelt {name} ")
                            or x in items and x.name in (f"Pelt {name}", f"Pelt Lights {name}")])
     if not all_coats():
-        for group in (G.find_core(), M.find_shading()):
+        for group in (G.find_proxy_group(), G.find_core(), M.find_shading()):
             if group is not None and group.users == 0:
                 bpy.data.node_groups.remove(group)
 
@@ -645,9 +741,14 @@ def bake_to_mesh(context, fur, export_ready=False):
         stats = GLTF.make_export_ready(fur, mesh, _baked_slices(fur))
         bpy.data.meshes.remove(mesh)
         mesh = stats["mesh"]
+    if export_ready:   # glTF has no shadow-only objects: an engine's own shadows stand in
+        _drop_proxy(fur)
+    else:
+        _bake_proxy(context, fur)
     old = fur.data
     modifier = fur.modifiers["Pelt"]
-    fur.driver_remove(G.input_path(modifier, "Focal Pixels"))
+    for name in DRIVEN:
+        fur.driver_remove(G.input_path(modifier, name))
     wrapper = fur.pelt.wrapper
     fur.modifiers.remove(modifier)
     fur.data = mesh
@@ -682,6 +783,7 @@ def export_gltf(context, fur, filepath, include_surface=True) -> dict:
     import os
     path = os.path.splitext(filepath)[0]
     copy = fur.copy()
+    copy.pelt.shadow_proxy = copy.pelt.shadow_material = None   # the coat's own proxy stays where it is
     context.scene.collection.objects.link(copy)
     selected = list(context.selected_objects)
     active = context.view_layer.objects.active

@@ -16,7 +16,7 @@ from ..shaders import attributes as A
 from ..shaders.nodetree import Tree, interface
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 14  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 15  # bump when the tree changes: files made by older versions get rebuilt
 CORE_TAG = "pelt_core_version"   # the ID property that marks the core group (its name is for people)
 
 STABLE_OFF, STABLE_RENDERS, STABLE_ALWAYS = 0, 1, 2
@@ -33,6 +33,10 @@ INPUTS = [
     ("Max Shells", "NodeSocketInt", 32, {"min_value": 1, "max_value": 256}),
     ("Pixels Per Shell", "NodeSocketFloat", 1.0, {"min_value": 0.05, "description": "Target spacing of neighbouring shells on screen"}),
     ("Focal Pixels", "NodeSocketFloat", 0.0, {"min_value": 0.0, "description": "Focal length in pixels (driven from the scene camera and render size)"}),
+    ("Frame Width", "NodeSocketFloat", 0.0, {"min_value": 0.0, "description": "Render width in pixels (driven)"}),
+    ("Frame Height", "NodeSocketFloat", 0.0, {"min_value": 0.0, "description": "Render height in pixels (driven)"}),
+    ("Camera Culling", "NodeSocketBool", False, {"description": "No shells or fins on skin faces turned away from or outside the scene camera (adaptive mode only)"}),
+    ("Cull Margin", "NodeSocketFloat", 0.5236, {"min_value": 0.0, "max_value": 1.5708, "subtype": "ANGLE", "description": "Faces turned this far past edge-on keep their fur (the silhouette's margin)"}),
     ("Stable Mode", "NodeSocketInt", STABLE_RENDERS, {"min_value": 0, "max_value": 2, "description": "0 off, 1 renders, 2 always: a fixed shell count and fin set"}),
     ("Stable Shells", "NodeSocketInt", 0, {"min_value": 0, "max_value": 256, "description": "Shells built in stable mode: the largest count of the shot (set by Pelt)"}),
     ("Measure", "NodeSocketBool", False, {"description": "Output only the skin with the wanted shell count (Pelt's shot scan)"}),
@@ -59,9 +63,9 @@ CORE_OUTPUTS = [("Skin", "OUTPUT", "NodeSocketGeometry", {}), ("Fins", "OUTPUT",
                 ("Need", "OUTPUT", "NodeSocketFloat", {})]
 
 
-def _declare(tree, outputs=(("Geometry", "OUTPUT", "NodeSocketGeometry", {}),)):
+def _declare(tree, outputs=(("Geometry", "OUTPUT", "NodeSocketGeometry", {}),), extra=()):
     sockets = list(outputs)
-    for name, kind, default, props in INPUTS:
+    for name, kind, default, props in INPUTS + list(extra):
         p = dict(props)
         if default is not None:
             p["default_value"] = default
@@ -209,6 +213,40 @@ def _direction_field(t, geo, I, normal):
     return geo, direction
 
 
+def _cull(t, skin, I, cam, has_cam, mode_on, normal):
+    """Camera culling: drop the skin faces none of whose vertices can show fur to the camera, that is
+    turned more than Cull Margin past edge-on or whose fur (a sphere of the top shell's reach around
+    the vertex) lies outside the frame. The topology then follows the camera, so it is an adaptive-mode
+    option: stable mode keeps every face."""
+    pos = t.node("GeometryNodeInputPosition").outputs[0]
+    to_cam = t.node("FunctionNodeInvertMatrix")
+    t.link(cam.outputs["Transform"], to_cam.inputs[0])
+    local = t.node("FunctionNodeTransformPoint")
+    t.link(pos, local.inputs["Vector"])
+    t.link(to_cam.outputs[0], local.inputs["Transform"])
+    sep = t.node("ShaderNodeSeparateXYZ")
+    t.link(local.outputs[0], sep.inputs[0])
+    depth = t.math("MULTIPLY", sep.outputs["Z"], -1.0)
+    reach = t.vmath("LENGTH", _named(t, A.LIFT, "FLOAT_VECTOR").outputs["Attribute"], out="Value")
+    focal = t.math("MAXIMUM", I["Focal Pixels"], 1e-6)
+
+    def inside(coord, frame):   # |coord| within the frame's half-width at this depth, plus the reach
+        tan = t.math("DIVIDE", t.math("MULTIPLY", frame, 0.5), focal)
+        slack = t.math("MULTIPLY", reach, t.math("SQRT", t.math("ADD", 1.0, t.math("MULTIPLY", tan, tan))))
+        return t.math("LESS_THAN", t.math("ABSOLUTE", coord), t.math("ADD", t.math("MULTIPLY", depth, tan), slack))
+
+    in_front = t.math("GREATER_THAN", t.math("ADD", depth, reach), 0.0)
+    view = t.vmath("NORMALIZE", t.vmath("SUBTRACT", cam.outputs["Location"], pos))
+    facing = t.math("GREATER_THAN", t.vmath("DOT_PRODUCT", normal, view, out="Value"), t.math("MULTIPLY", t.math("SINE", I["Cull Margin"]), -1.0))
+    seen = t.math("MULTIPLY", t.math("MULTIPLY", inside(sep.outputs["X"], I["Frame Width"]), inside(sep.outputs["Y"], I["Frame Height"])),
+                  t.math("MULTIPLY", in_front, facing))
+    on = t.math("MULTIPLY", t.math("MULTIPLY", I["Camera Culling"], has_cam),
+                t.math("MULTIPLY", t.math("SUBTRACT", 1.0, mode_on), t.math("GREATER_THAN", I["Focal Pixels"], 0.0)))
+    hidden = t.math("MULTIPLY", on, t.math("LESS_THAN", _on_domain(t, seen, "FACE"), 1e-6))   # no vertex of the face seen
+    skin = _delete(t, skin, hidden, "FACE", "ONLY_FACE")
+    return _delete(t, skin, t.math("LESS_THAN", t.node("GeometryNodeInputMeshVertexNeighbors").outputs["Face Count"], 0.5), "POINT")
+
+
 def _build_core(t: Tree):
     gi = t.node("NodeGroupInput")
     go = t.node("NodeGroupOutput")
@@ -260,6 +298,9 @@ def _build_core(t: Tree):
     has_cam = t.math("GREATER_THAN", t.vmath("LENGTH", cam.outputs["Scale"], out="Value"), 0.0)
     cam_pos = cam.outputs["Location"]
     viewport = t.node("GeometryNodeIsViewport").outputs[0]
+    # Stable topology (renders, or always) fixes the shell count and the fin set for the shot.
+    mode_on = _switch(t, "BOOLEAN", viewport, t.math("GREATER_THAN", I["Stable Mode"], 0.5), t.math("GREATER_THAN", I["Stable Mode"], 1.5))
+    skin = _cull(t, skin, I, cam, has_cam, mode_on, normal)
 
     # Shell count (fractional): fixed per viewport/render, or so that neighbours sit about Pixels Per
     # Shell apart on screen (furgen.needed_shells computes the same).
@@ -280,7 +321,6 @@ def _build_core(t: Tree):
     manual = t.math("MINIMUM", t.math("MAXIMUM", manual, 1.0), slices)
     need = _switch(t, "FLOAT", use_auto, manual, auto)
     # Stable topology: in renders (or always) an auto coat builds the shot's largest count, every frame.
-    mode_on = _switch(t, "BOOLEAN", viewport, t.math("GREATER_THAN", I["Stable Mode"], 0.5), t.math("GREATER_THAN", I["Stable Mode"], 1.5))
     stable = t.math("MULTIPLY", t.math("MULTIPLY", mode_on, use_auto), t.math("GREATER_THAN", I["Stable Shells"], 0.5))
     adaptive_drawn = t.math("CEIL", t.math("SUBTRACT", need, 1e-4))
     drawn = _switch(t, "FLOAT", stable, adaptive_drawn, t.math("MINIMUM", I["Stable Shells"], slices))
@@ -347,6 +387,20 @@ def _build_core(t: Tree):
     t.link(need, go.inputs["Need"])
 
 
+def _around_core(tree, extra=()):
+    """Clear ``tree`` into a group with the modifier's inputs (and ``extra``) that hands every input on
+    to one core node. Returns (builder, group input, group output, core node)."""
+    _declare(tree, extra=extra)
+    t = Tree(tree)
+    gi = t.node("NodeGroupInput")
+    go = t.node("NodeGroupOutput")
+    core = t.node("GeometryNodeGroup")
+    core.node_tree = core_group()
+    for item in INPUTS:
+        t.link(gi.outputs[item[0]], core.inputs[item[0]])
+    return t, gi, go, core
+
+
 def wrapper_group(name: str, shell_materials, fin_material, slices: int, depths=(), existing=None):
     """The fur object's own group. Evaluated meshes keep the materials set in nodes, not the object's
     slots, so each image group's material goes on its own copy of the (small) skin, and each shell
@@ -357,14 +411,7 @@ def wrapper_group(name: str, shell_materials, fin_material, slices: int, depths=
     from .. import furgen
 
     tree = existing or bpy.data.node_groups.new(name, "GeometryNodeTree")
-    _declare(tree)
-    t = Tree(tree)
-    gi = t.node("NodeGroupInput")
-    go = t.node("NodeGroupOutput")
-    core = t.node("GeometryNodeGroup")
-    core.node_tree = core_group()
-    for item in INPUTS:
-        t.link(gi.outputs[item[0]], core.inputs[item[0]])
+    t, gi, go, core = _around_core(tree)
     count, drawn = core.outputs["Count"], core.outputs["Drawn"]
     variants = t.node("GeometryNodeGeometryToInstance")
     # A multi-input socket lists its newest link first and makes instances in that order: link the
@@ -463,6 +510,38 @@ def wrapper_group(name: str, shell_materials, fin_material, slices: int, depths=
 
 
 WRAPPER_TAG = "pelt_wrapper_slices"
+
+PROXY_NAME = "Pelt Shadow Proxy"
+PROXY_TAG = "pelt_proxy_version"
+PROXY_VERSION = 1
+PROXY_HEIGHT = 0.5   # of the fur height: the caster stands where the coat is about half way through
+PROXY_INPUTS = [("Material", "NodeSocketMaterial", None, {"description": "The proxy's shadow material (set by Pelt)"})]
+
+
+def find_proxy_group():
+    return next((g for g in bpy.data.node_groups if g.bl_idname == "GeometryNodeTree" and PROXY_TAG in g), None)
+
+
+def proxy_group():
+    """The shared group of shadow proxies: one shell of the skin at PROXY_HEIGHT, turned inside out. Its
+    material culls back faces in shadow maps, so only the side away from each light casts: the coat
+    shades other objects (and the skin's far side) while its lit side is not shadowed by its own proxy."""
+    tree = find_proxy_group()
+    if tree is not None and tree[PROXY_TAG] == PROXY_VERSION:
+        return tree
+    tree = tree or bpy.data.node_groups.new(PROXY_NAME, "GeometryNodeTree")
+    t, gi, go, core = _around_core(tree, PROXY_INPUTS)
+    lift = t.node("GeometryNodeSetPosition")
+    t.link(core.outputs["Skin"], lift.inputs["Geometry"])
+    t.link(t.vmath("SCALE", _named(t, A.LIFT, "FLOAT_VECTOR").outputs["Attribute"], scale=PROXY_HEIGHT), lift.inputs["Offset"])
+    flip = t.node("GeometryNodeFlipFaces")
+    t.link(lift.outputs[0], flip.inputs["Mesh"])
+    mat = t.node("GeometryNodeSetMaterial")
+    t.link(flip.outputs[0], mat.inputs["Geometry"])
+    t.link(gi.outputs["Material"], mat.inputs["Material"])
+    t.link(mat.outputs[0], go.inputs["Geometry"])
+    tree[PROXY_TAG] = PROXY_VERSION
+    return tree
 
 
 def _table(t, values, index, data_type):

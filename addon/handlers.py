@@ -38,8 +38,18 @@ def pelt_scan_stale_shots(*_args):
         fur.scan_shot(scene, stale)
 
 
+@persistent
+def pelt_file_loaded(*_args):
+    """Coats saved before Fur Shadows existed cast with every shell (or not at all): keep that look,
+    named by the mode that gives it, instead of the default's proxy."""
+    from . import fur
+    for f in fur.all_coats():
+        if not f.pelt.is_property_set("fur_shadows"):
+            f.pelt.fur_shadows = "FULL" if f.visible_shadow else "NONE"
+
+
 _HANDLERS = (("depsgraph_update_post", pelt_depsgraph_changed), ("render_init", pelt_scan_stale_shots),
-             ("save_pre", pelt_scan_stale_shots))
+             ("save_pre", pelt_scan_stale_shots), ("load_post", pelt_file_loaded))
 
 
 def register_handlers():

@@ -6,7 +6,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 from bpy_extras.io_utils import ExportHelper
 
 from . import fur as F
-from .props import ROOT_PACKAGE, _presets
+from .props import FUR_SHADOWS, ROOT_PACKAGE, _presets
 
 
 def _prefs(context):
@@ -53,6 +53,8 @@ class PELT_OT_add_fur(bpy.types.Operator):
     density: FloatProperty(name="Density", default=0.0, min=0.0, description="Hairs per unit area (0 = preset's)")
     fins: BoolProperty(name="Fins", default=True)
     silhouette_fins: BoolProperty(name="Silhouette Fins Only", default=False)
+    fur_shadows: EnumProperty(name="Fur Shadows", items=FUR_SHADOWS, default="PROXY", description="What casts the coat's shadows")
+    camera_culling: BoolProperty(name="Camera Culling", default=False, description="No fur where the scene camera cannot see it (adaptive mode only)")
     seed: IntProperty(name="Seed", default=0, min=0)
 
     @classmethod
@@ -60,8 +62,8 @@ class PELT_OT_add_fur(bpy.types.Operator):
         return context.mode == "OBJECT"
 
     def execute(self, context):
-        overrides = {"auto_shells": self.auto_shells, "fins": self.fins,
-                     "silhouette_fins": self.silhouette_fins, "seed": self.seed}
+        overrides = {"auto_shells": self.auto_shells, "fins": self.fins, "silhouette_fins": self.silhouette_fins,
+                     "fur_shadows": self.fur_shadows, "camera_culling": self.camera_culling, "seed": self.seed}
         for key in ("shells", "max_shells", "height", "resolution", "density"):
             value = getattr(self, key)
             if value:

@@ -39,6 +39,10 @@ class PELT_PT_fur(bpy.types.Panel):
             row.prop(s, "render_shells")
         col.prop(s, "fins")
         col.prop(s, "silhouette_fins")
+        col.prop(s, "fur_shadows")
+        col.prop(s, "camera_culling")
+        if s.camera_culling:
+            col.prop(s, "cull_margin")
         if s.surface is not None:   # masks name the surface's vertex groups (or any attribute)
             col.prop_search(s, "density_mask", s.surface, "vertex_groups")
             col.prop_search(s, "length_map", s.surface, "vertex_groups")

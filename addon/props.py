@@ -37,6 +37,12 @@ def _shot(self, context):
         fur.scan_shot(context.scene, [self.id_data])
 
 
+def _shadows(self, _context):
+    from . import fur
+    if fur.listening(self.id_data):
+        fur.sync_shadows(self.id_data)
+
+
 def _materials(self, context):
     from . import fur
     if fur.listening(self.id_data):
@@ -50,6 +56,12 @@ def _shininess(self, context):
 
 
 _RES = [(str(2 ** k), f"{2 ** k}", f"{2 ** k} x {2 ** k} texels a tile") for k in range(4, 13)]
+FUR_SHADOWS = [
+    ("NONE", "None", "The coat casts no shadow (the skin still does)", 0),
+    ("PROXY", "Proxy", "One shadow-only shell at half the fur height casts for the whole coat, on other objects "
+                       "and the coat's far side: about the price of None in EEVEE", 1),
+    ("FULL", "Full", "Every shell and fin casts: strand-level self-shadowing, at several times the render time in EEVEE", 2),
+]
 STABLE_MODES = [
     ("OFF", "Off", "Every frame builds the shells and fins its camera needs (the topology may change)", 0),
     ("RENDERS", "Renders", "Renders build the shot's largest shell count and every fin on every frame; the viewport adapts", 1),
@@ -108,6 +120,15 @@ class PELT_PG_fur(bpy.types.PropertyGroup):
     silhouette_fins: BoolProperty(name="Silhouette Fins Only", default=False, update=_geometry,
                                   description="Viewport speed-up: fins only where the fin material shows them for the scene camera "
                                               "(switches fins per frame, so stable renders keep every edge)")
+    fur_shadows: EnumProperty(name="Fur Shadows", items=FUR_SHADOWS, default="PROXY", update=_shadows,
+                              description="What casts the coat's shadows (measured in benchmarks/tradeoff.py)")
+    shadow_proxy: PointerProperty(type=bpy.types.Object, options={"HIDDEN"}, description="The shadow-only proxy object (Proxy mode)")
+    shadow_material: PointerProperty(type=bpy.types.Material, options={"HIDDEN"})
+    camera_culling: BoolProperty(name="Camera Culling", default=False, update=_geometry,
+                                 description="No fur on skin faces turned away from or outside the scene camera, but for a margin "
+                                             "at the silhouette (adaptive mode only: stable renders keep every face)")
+    cull_margin: FloatProperty(name="Cull Margin", default=math.radians(30), min=0.0, max=math.pi / 2, subtype="ANGLE", update=_geometry,
+                               description="Faces turned up to this angle past edge-on keep their fur, which still shows over the silhouette")
     density_mask: StringProperty(name="Density Mask", default="", update=_geometry,
                                  description="Vertex group or attribute: no fur where it is zero")
     length_map: StringProperty(name="Length Map", default="", update=_shot,

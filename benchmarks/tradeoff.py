@@ -9,12 +9,14 @@ its 6.25 units^2 make about 600 000 curves). The reference is the coat converted
 second seed of the same curves gives the curves-against-curves ceiling.
 
 One factor at a time around the defaults (Auto shells, fins on every edge, the preset's resolution,
-fur casting shadows, stable topology off for these stills): shells 4/8/16/32/64, fins off / every edge /
-silhouette only, texture resolution 128/256/512, fur shadows off; at the far camera, Auto against the
-full coat (64 shells). Per configuration: geometry evaluation time, first and later render time (the
-first compiles shaders), vertices, textures, texture bytes, materials; the image error against the
-curves in the same engine and against Cycles' curves: SSIM of luminance downsampled 2x, the mean
-colour difference on fur pixels and the IoU of the fringe's alpha (> 0.5, outside the bare skin);
+proxy fur shadows, no camera culling, stable topology off for these stills): shells 4/8/16/32/64, fins
+off / every edge / silhouette only, texture resolution 128/256/512, fur shadows none / full, camera
+culling (also with full shadows, where culled faces cast nothing); at the far camera, Auto against the
+full coat (64 shells, also its reference for "SSIM vs 64 shells"). Per configuration: geometry
+evaluation time, first and later render time (the first compiles shaders), vertices, textures, texture
+bytes, materials; the image error against the curves in the same engine and against Cycles' curves:
+SSIM of luminance downsampled 2x, the mean colour difference on fur pixels and the IoU of the fringe's
+alpha (> 0.5, outside the bare skin; the ground is opaque, so the fringe is measured against the sky);
 times as ratios to the curves' render in the same run.
 
 Writes DIR/tradeoff.csv, DIR/tradeoff.md and DIR/tradeoff.png (SSIM against render-time ratio, the
@@ -40,7 +42,7 @@ from benchmarks import metrics  # noqa: E402
 from benchmarks.engines import EEVEE, render  # noqa: E402
 
 FIELDS = ["camera", "config", "vertices", "textures", "texture_mib", "materials", "eval_s", "first_render_s",
-          "render_s", "render_ratio", "ssim", "ssim_cycles", "colour_diff", "fringe_iou"]
+          "render_s", "render_ratio", "ssim", "ssim_cycles", "ssim_full_coat", "colour_diff", "fringe_iou"]
 
 
 def sphere_scene(pelt, density):
@@ -51,6 +53,7 @@ def sphere_scene(pelt, density):
     scene, _ = bare_stage(energy=3.0, sun_rotation=(55.0, 0.0, -35.0), camera=((0.0, -4.0, 0.3), (86.0, 0.0, 0.0)))
     skin = skin_sphere(48, 24, colour=(0.05, 0.035, 0.02))
     assert bpy.ops.pelt.add_fur(preset="bear", density=density, resolution=64) == {"FINISHED"}
+    bpy.ops.mesh.primitive_plane_add(size=12, location=(0.0, 0.0, -1.1))   # a ground for the coat's shadow
     cam = scene.camera
     return scene, skin, pelt.addon.fur.coat_of(skin), {"main": (cam.location.copy(), (0.0, 0.0, 0.0)),
                                                         "grazing": ((2.2, -3.4, 0.2), (1.0, 0.0, 0.0))}
@@ -81,13 +84,27 @@ def cost(pelt, fur):
 TWICE = True   # --quick renders each image once (the later-frame time is then the first's)
 
 
-def shoot(scene, size, samples, engine):
+def shoot(scene, size, samples, engine, twice=None):
     """First and later render of the same frame: (image, first seconds, later seconds)."""
     img, first = render(scene, size, samples, engine)
-    if not TWICE:
+    if not (TWICE if twice is None else twice):
         return img, first, first
     img, later = render(scene, size, samples, engine)
     return img, first, later
+
+
+IMAGES = None
+
+
+def keep(img, camera, name):
+    """Save a render as an sRGB PNG when --images asks for them."""
+    if IMAGES is None:
+        return
+    from PIL import Image
+    IMAGES.mkdir(parents=True, exist_ok=True)
+    rgb = np.clip(img[::-1, :, :3], 0.0, 1.0)
+    rgb = np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * rgb ** (1 / 2.4) - 0.055)
+    Image.fromarray((rgb * 255 + 0.5).astype(np.uint8)).save(IMAGES / f"{camera} {name}.png".replace(",", ""))
 
 
 def compare(img, ref, body):
@@ -101,7 +118,7 @@ def compare(img, ref, body):
     return ssim, colour, iou
 
 
-BASE = {"auto_shells": True, "fins": True, "silhouette_fins": False, "shadow": True}
+BASE = {"auto_shells": True, "fins": True, "silhouette_fins": False, "shadows": "PROXY", "culling": False}
 
 
 def configurations(quick):
@@ -113,11 +130,14 @@ def configurations(quick):
     if not quick:
         out += [("silhouette fins", {"silhouette_fins": True})]
         out += [(f"resolution {r}", {"resolution": r}) for r in (128, 256, 512)]
-    out += [("no fur shadows", {"shadow": False})]
+    out += [(f"fur shadows {mode.lower()}", {"shadows": mode}) for mode in ("NONE", "FULL")]
+    out += [("camera culling", {"culling": True})]
+    if not quick:
+        out += [("camera culling, full shadows", {"culling": True, "shadows": "FULL"})]
     return [(name, dict(BASE, **kw)) for name, kw in out]
 
 
-def apply(fur, settings, resolution):
+def apply(pelt, fur, settings, resolution, baked_slices):
     s = fur.pelt
     s.stable_mode = "OFF"
     s.auto_shells = settings["auto_shells"]
@@ -125,9 +145,13 @@ def apply(fur, settings, resolution):
         s.render_shells = s.viewport_shells = settings["shells"]
     s.fins = settings["fins"]
     s.silhouette_fins = settings["silhouette_fins"]
-    if s.resolution != settings.get("resolution", resolution):
-        s.resolution = settings.get("resolution", resolution)
-    fur.visible_shadow = settings["shadow"]
+    slices = max(settings.get("shells", 0), baked_slices)   # more shells than slices need more slices baked
+    want = str(settings.get("resolution", resolution))
+    if s.slices != slices or s.resolution != want:
+        s.slices, s.resolution = slices, want
+        pelt.addon.fur.build(bpy.context, fur)
+    s.fur_shadows = settings["shadows"]
+    s.camera_culling = settings["culling"]
 
 
 def main(argv=None):
@@ -135,18 +159,20 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="a furry sphere, fewer configurations (the test suite's run)")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     ap.add_argument("--size", type=int, default=0, help="image side (default 128, --quick 64)")
-    ap.add_argument("--samples", type=int, default=0, help="EEVEE samples (default 8, --quick 1); Cycles gets 4x")
+    ap.add_argument("--samples", type=int, default=0, help="EEVEE samples (default 2, --quick 1); Cycles gets 4x")
     ap.add_argument("--repeat", action="store_true", help="--quick: render each image twice too (later-frame times)")
     ap.add_argument("--density", type=float, default=1500.0, help="--quick: the sphere's hairs per unit area")
+    ap.add_argument("--images", type=Path, default=None, help="also save every render here as PNG")
     args = ap.parse_args(argv)
     size = args.size or (48 if args.quick else 128)
-    samples = args.samples or (1 if args.quick else 8)
-    global TWICE
+    samples = args.samples or (1 if args.quick else 2)
+    global TWICE, IMAGES
     TWICE = args.repeat or not args.quick
+    IMAGES = args.images
     pelt = install()
     scene, skin, fur, cameras = sphere_scene(pelt, args.density) if args.quick else bear_scene(pelt, size)
     scene.render.film_transparent = True
-    resolution = fur.pelt.resolution
+    resolution, slices = fur.pelt.resolution, fur.pelt.slices
     bpy.context.view_layer.objects.active = fur
     assert bpy.ops.pelt.convert_to_curves(segments=6 if args.quick else 8) == {"FINISHED"}
     curves = bpy.data.objects[f"{fur.name} Curves"]
@@ -154,6 +180,9 @@ def main(argv=None):
                                          name=f"{fur.name} Curves (seed 2)")
     for c in (curves, other):
         c.visible_shadow = True   # the curves cast shadows, as the coat does by default
+    # EEVEE's default curve shape (Strand) draws every curve about a pixel wide whatever its radius;
+    # Strip draws the true width, as Cycles does: the reference is the strands as they are
+    scene.render.hair_type = "STRIP"
     other.hide_render = True
     rows = []
     if not args.quick:
@@ -166,40 +195,51 @@ def main(argv=None):
         # the reference: curves alone over the same skin, in both engines, and the curves' own ceiling
         fur.hide_render, curves.hide_render = True, False
         t_eval, n_curve_pts = evaluate(curves, repeat=1)
-        ref, ref_first, ref_later = shoot(scene, size, samples, EEVEE)
-        ref_cycles, cyc_first, cyc_later = shoot(scene, size, samples * 4, "CYCLES")
-        curves.hide_render, other.hide_render = True, False
-        ceiling = render(scene, size, samples, EEVEE)[0]
-        other.hide_render = True
-        body = render(scene, size, 1, "CYCLES")[0][..., 3] > 0.5
-        ssim_ceiling, _, iou_ceiling = compare(ceiling, ref, body)
+        # (rendered once: minutes a frame on the bear, where shader compilation is noise; the ceiling once, at the main camera)
+        ref, ref_first, ref_later = shoot(scene, size, samples, EEVEE, twice=False)
+        ref_cycles, cyc_first, cyc_later = shoot(scene, size, samples * 4, "CYCLES", twice=False)
+        keep(ref, cam_name, "curves EEVEE")
+        keep(ref_cycles, cam_name, "curves Cycles")
+        curves.hide_render = True
+        body = render(scene, size, 1, "CYCLES")[0][..., 3] > 0.5   # the bare skin (and the ground)
+        if cam_name == "main":
+            other.hide_render = False
+            ceiling = render(scene, size, samples, EEVEE)[0]
+            other.hide_render = True
+            ssim_ceiling, _, iou_ceiling = compare(ceiling, ref, body)
         rows.append({"camera": cam_name, "config": "curves (EEVEE)", "vertices": n_curve_pts, "eval_s": t_eval,
                      "first_render_s": ref_first, "render_s": ref_later, "render_ratio": 1.0,
                      "ssim": 1.0, "ssim_cycles": compare(ref, ref_cycles, body)[0], "colour_diff": 0.0, "fringe_iou": 1.0})
-        rows.append({"camera": cam_name, "config": "curves, seed 2 (ceiling)", "vertices": n_curve_pts,
-                     "ssim": ssim_ceiling, "fringe_iou": iou_ceiling})
+        if cam_name == "main":
+            rows.append({"camera": cam_name, "config": "curves, seed 2 (ceiling)", "vertices": n_curve_pts,
+                         "ssim": ssim_ceiling, "fringe_iou": iou_ceiling})
         rows.append({"camera": cam_name, "config": "curves (Cycles)", "vertices": n_curve_pts,
                      "first_render_s": cyc_first, "render_s": cyc_later, "render_ratio": cyc_later / ref_later,
                      "ssim": compare(ref_cycles, ref, body)[0], "ssim_cycles": 1.0})
-        print(f"{cam_name:8s} curves: {n_curve_pts} points; seed-2 ceiling SSIM {ssim_ceiling:.3f}, fringe IoU "
-              f"{iou_ceiling:.3f}; Cycles render {cyc_later / ref_later:.2f}x EEVEE's", flush=True)
+        print(f"{cam_name:8s} curves: {n_curve_pts} points, EEVEE {ref_later:.1f} s; seed-2 ceiling SSIM {ssim_ceiling:.3f}, "
+              f"fringe IoU {iou_ceiling:.3f}; Cycles render {cyc_later / ref_later:.2f}x EEVEE's", flush=True)
         fur.hide_render = False
-        configs = configurations(args.quick) if cam_name != "far" else [
-            ("default", dict(BASE)), ("64 shells", dict(BASE, auto_shells=False, shells=64))]
+        configs = configurations(args.quick) if cam_name != "far" else [   # the full coat first: Auto is compared with it
+            ("64 shells", dict(BASE, auto_shells=False, shells=64)), ("default", dict(BASE))]
+        full_coat = None
         for name, settings in configs:
-            apply(fur, settings, resolution)
+            apply(pelt, fur, settings, resolution, slices)
             t_eval, n = evaluate(fur, repeat=1)
             img, first, later = shoot(scene, size, samples, EEVEE)
             ssim, colour, iou = compare(img, ref, body)
             textures, mib, materials = cost(pelt, fur)
+            keep(img, cam_name, name)
+            if name == "64 shells":
+                full_coat = img
             rows.append({"camera": cam_name, "config": name, "vertices": n, "textures": textures, "texture_mib": mib,
                          "materials": materials, "eval_s": t_eval, "first_render_s": first, "render_s": later,
                          "render_ratio": later / ref_later, "ssim": ssim, "ssim_cycles": compare(img, ref_cycles, body)[0],
+                         "ssim_full_coat": compare(img, full_coat, body)[0] if full_coat is not None else None,
                          "colour_diff": colour, "fringe_iou": iou})
             print(f"{cam_name:8s} {name:18s} {n:>9} verts  render {later / ref_later:5.2f}x curves  "
                   f"SSIM {ssim:.3f} (Cycles curves {rows[-1]['ssim_cycles']:.3f})  fringe IoU {iou:.3f}  "
                   f"colour {colour:.3f}", flush=True)
-        apply(fur, dict(BASE), resolution)
+        apply(pelt, fur, dict(BASE), resolution, slices)
     write(args.out, rows, size, samples, "sphere (quick)" if args.quick else "demo bear")
     return 0
 
@@ -214,12 +254,12 @@ def write(out: Path, rows, size, samples, scene_name):
     fmt = lambda v, p=3: "" if v is None else (f"{v:.{p}f}" if isinstance(v, float) else str(v))   # noqa: E731
     lines = [f"Scene: {scene_name}; {size} px; EEVEE {samples} samples, Cycles {4 * samples}; bpy {bpy.app.version_string}; "
              "software renderer (Mesa llvmpipe). Ratios are to the curves' EEVEE render in the same run.", "",
-             "| camera | configuration | vertices | textures (MiB) | render vs curves | SSIM | SSIM vs Cycles curves | fringe IoU | colour diff |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| camera | configuration | vertices | textures (MiB) | render vs curves | SSIM | SSIM vs Cycles curves | SSIM vs 64 shells | fringe IoU | colour diff |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         tex = "" if r.get("textures") is None else f"{r['textures']} ({r['texture_mib']:.1f})"
         lines.append(f"| {r['camera']} | {r['config']} | {r['vertices']} | {tex} | {fmt(r.get('render_ratio'), 2) + ('x' if r.get('render_ratio') is not None else '')} | "
-                     f"{fmt(r.get('ssim'))} | {fmt(r.get('ssim_cycles'))} | {fmt(r.get('fringe_iou'))} | {fmt(r.get('colour_diff'))} |")
+                     f"{fmt(r.get('ssim'))} | {fmt(r.get('ssim_cycles'))} | {fmt(r.get('ssim_full_coat'))} | {fmt(r.get('fringe_iou'))} | {fmt(r.get('colour_diff'))} |")
     (out / "tradeoff.md").write_text("\n".join(lines) + "\n")
     plot(out / "tradeoff.png", [r for r in rows if r["camera"] == "main" and "textures" in r])
 

@@ -390,6 +390,27 @@ def curves_material(name, lights, brightness_attribute="pelt_brightness", existi
     return mat
 
 
+def shadow_material(name, existing=None):
+    """The shadow proxy's material (its object is seen by shadow rays only). EEVEE: opaque, with back
+    faces culled in shadow maps, so the inside-out proxy casts from its far side only. Cycles has no
+    such culling: its output lets shadow rays through where they leave the proxy (front faces, as the
+    proxy is inside out) and stops them where they enter it."""
+    mat = existing or bpy.data.materials.new(name)
+    mat.use_nodes = True
+    mat.use_backface_culling_shadow = True
+    mat.use_transparent_shadow = True   # Cycles reads the shader's transparency only with this on
+    t = Tree(mat.node_tree)
+    eevee = t.node("ShaderNodeOutputMaterial", target="EEVEE")
+    t.link(t.node("ShaderNodeBsdfDiffuse").outputs[0], eevee.inputs["Surface"])
+    mix = t.node("ShaderNodeMixShader")
+    t.link(t.node("ShaderNodeNewGeometry").outputs["Backfacing"], mix.inputs[0])
+    t.link(t.node("ShaderNodeBsdfTransparent").outputs[0], mix.inputs[1])
+    t.link(t.node("ShaderNodeBsdfDiffuse").outputs[0], mix.inputs[2])
+    cycles = t.node("ShaderNodeOutputMaterial", target="CYCLES")
+    t.link(mix.outputs[0], cycles.inputs["Surface"])
+    return mat
+
+
 def look_attribute(key: str) -> str:
     """The coat object's custom property that carries one look setting to its materials."""
     return f"pelt_{key}"

@@ -94,7 +94,7 @@ def render_image(scene, size=64, samples=4, engine="EEVEE", linear=False, fur_sh
         scene.cycles.use_denoising = False
     if not fur_shadows:
         for o in scene.objects:
-            if o.type == "MESH" and o.modifiers.get("Pelt"):   # works with Pelt disabled too
+            if o.type == "MESH" and (o.modifiers.get("Pelt") or o.get("pelt_shadow_proxy")):   # works with Pelt disabled too
                 o.visible_shadow = False
     ext = "exr" if linear else "png"
     path = os.path.join(tempfile.mkdtemp(), f"r.{ext}")

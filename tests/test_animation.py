@@ -128,3 +128,39 @@ def test_no_shell_pops_as_the_count_changes():
     fixed = tile_steps(scene)
     assert auto.max() <= 1.5 * fixed.max() + 0.005, (auto.max(), fixed.max())
     assert np.quantile(auto, 0.99) <= 1.5 * np.quantile(fixed, 0.99) + 0.003
+
+
+def test_the_hair_direction_turns_with_the_head(blender):
+    # the demo's head turn (70 degrees about the neck): on the head, the lighting tangent (what the
+    # highlight is computed from) and the base normal turn with the skin, as a rigid rotation would
+    # turn them; a direction fixed in object space would stay 70 degrees behind
+    from helpers import attribute, demo_bear, evaluated, positions
+    scene, bear, fur, _ = demo_bear(blender, "--frames", "12")
+    fur.pelt.lean = 0.6   # a combed coat (the bear's own strands stand nearly straight: tangent = normal)
+    F.sync_geometry(fur)
+    fur.pelt.stable_mode = "ALWAYS"   # one topology on both frames: vertex i is the same hair point
+    F.scan_shot(scene, [fur])
+
+    def state(frame):
+        scene.frame_set(frame)
+        me = evaluated(fur)
+        return (positions(me).copy(), attribute(me, "pelt_tangent").copy(), attribute(me, "pelt_base_normal").copy(),
+                attribute(me, "pelt_height").copy())
+
+    p1, t1, n1, h = state(1)
+    p2, t2, n2, _ = state(12)
+    assert len(p1) == len(p2)
+    assert np.median(np.sum(t1 * n1, axis=1)) < 0.9   # the tangent leans off the normal along the comb
+    head = (p1[:, 2] > 1.8) & (h == 0.0)   # skin-level points of the head, where the head bone's weight is 1
+    assert head.sum() > 100
+    a, b = p1[head] - p1[head].mean(0), p2[head] - p2[head].mean(0)   # the head's own rotation (Kabsch)
+    u, _, vt = np.linalg.svd(a.T @ b)
+    d = np.sign(np.linalg.det(u @ vt))
+    rot = (u @ np.diag([1.0, 1.0, d]) @ vt).T
+    turned = math.degrees(math.acos(np.clip((np.trace(rot) - 1) / 2, -1, 1)))
+    assert 60.0 < turned < 80.0
+    for before, after in ((t1, t2), (n1, n2)):
+        expected = before[head] @ rot.T
+        err = np.degrees(np.arccos(np.clip(np.sum(expected * after[head], 1) /
+                                           (np.linalg.norm(expected, axis=1) * np.linalg.norm(after[head], axis=1)), -1, 1)))
+        assert np.median(err) < 2.0 and np.percentile(err, 95) < 6.0, (np.median(err), np.percentile(err, 95))

@@ -19,7 +19,7 @@ def test_tradeoff_quick_run_measures_every_configuration(tmp_path):
     rows = list(csv.DictReader(open(tmp_path / "tradeoff.csv")))
     names = {row["config"] for row in rows}
     assert {"curves (EEVEE)", "curves (Cycles)", "curves, seed 2 (ceiling)", "default", "16 shells", "no fins",
-            "no fur shadows"} <= names
+            "fur shadows none", "fur shadows full", "camera culling"} <= names
     for row in rows:
         if row["config"].startswith("curves"):
             continue
@@ -28,6 +28,7 @@ def test_tradeoff_quick_run_measures_every_configuration(tmp_path):
         assert 0.0 <= float(row["ssim"]) <= 1.0 and 0.0 <= float(row["fringe_iou"]) <= 1.0
     by = {row["config"]: row for row in rows}
     assert int(by["16 shells"]["vertices"]) > int(by["default"]["vertices"]) > int(by["no fins"]["vertices"])
+    assert int(by["camera culling"]["vertices"]) < int(by["default"]["vertices"]) == int(by["fur shadows full"]["vertices"])
     # fins are what keeps the fringe: without them the silhouette's IoU collapses (measured 0.03 to 0.69)
     assert float(by["no fins"]["fringe_iou"]) < float(by["default"]["fringe_iou"])
     assert (tmp_path / "tradeoff.md").read_text().count("|") > 20
