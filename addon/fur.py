@@ -641,19 +641,7 @@ def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFA
         s.is_fur = True
         s.surface = surface
         s.preset = preset
-        s.params_json = json.dumps(base.to_json())
-        s.slices = params.shells
-        s.render_shells = min(overrides.get("shells", params.shells), params.shells)
-        s.viewport_shells = min(overrides.get("viewport_shells", s.render_shells), params.shells)
-        s.max_shells = min(overrides.get("max_shells", params.shells), params.shells)
-        s.resolution = str(params.resolution)
-        s.height = params.max_height
-        s.density = params.density
-        s.tile_size = params.tile_size
-        s.shininess = params.shininess
-        s.root_color = params.root_color
-        s.tip_color = params.tip_color
-        s.comb_angle = math.radians(params.azimuth.mean_hint(furgen.SPECS["azimuth"]))
+        _take_preset(s, base, params, overrides)
         s.fur_shadows = s.fur_shadows   # set, not defaulted: files from before Fur Shadows are told apart by this
         for key in ("auto_shells", "min_shells", "pixels_per_shell", "fins", "silhouette_fins", "stable_mode",
                     "density_mask", "length_map", "seed", "texture_lod", "fur_shadows", "camera_culling", "cull_margin"):
@@ -670,6 +658,39 @@ def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFA
             del fur["pelt_quiet"]
         raise
     return fur
+
+
+def _take_preset(s, base, params, overrides):
+    """Write a preset's settings (``params``: the preset with the caller's overrides) onto a coat."""
+    from .. import furgen
+    s.params_json = json.dumps(base.to_json())
+    s.slices = params.shells
+    s.render_shells = min(overrides.get("shells", params.shells), params.shells)
+    s.viewport_shells = min(overrides.get("viewport_shells", s.render_shells), params.shells)
+    s.max_shells = min(overrides.get("max_shells", params.shells), params.shells)
+    s.resolution = str(params.resolution)
+    s.height = params.max_height
+    s.density = params.density
+    s.tile_size = params.tile_size
+    s.shininess = params.shininess
+    s.root_color = params.root_color
+    s.tip_color = params.tip_color
+    s.comb_angle = math.radians(params.azimuth.mean_hint(furgen.SPECS["azimuth"]))
+
+
+def apply_preset(context, fur):
+    """The coat's Preset changed: take that preset's strands, textures and look, and rebuild."""
+    from .. import furgen
+    s = fur.pelt
+    params = furgen.PRESETS[s.preset]
+    fur["pelt_quiet"] = True
+    try:
+        _take_preset(s, params, params, {})
+        if s.surface is not None:
+            s.uv_scale = uv_scale(s.surface, s.uv_map, s.tile_size)
+    finally:
+        del fur["pelt_quiet"]
+    build(context, fur)
 
 
 def listening(fur) -> bool:

@@ -37,6 +37,12 @@ def _shot(self, context):
         fur.scan_shot(context.scene, [self.id_data])
 
 
+def _preset(self, context):
+    from . import fur
+    if fur.listening(self.id_data):
+        fur.apply_preset(context, self.id_data)
+
+
 def _shadows(self, _context):
     from . import fur
     if fur.listening(self.id_data):
@@ -80,7 +86,8 @@ class PELT_PG_material_ref(bpy.types.PropertyGroup):
 class PELT_PG_fur(bpy.types.PropertyGroup):
     is_fur: BoolProperty(name="Is Pelt Fur", default=False, options={"HIDDEN"})
     surface: PointerProperty(name="Surface", type=bpy.types.Object, description="Mesh the fur grows on", update=_geometry)
-    preset: EnumProperty(name="Preset", items=_presets, description="Coat the textures start from")
+    preset: EnumProperty(name="Preset", items=_presets, update=_preset,
+                         description="Coat the textures start from: choosing one rebuilds the coat with its strands, height and look")
     params_json: StringProperty(name="FurGen Parameters", options={"HIDDEN"})
     seed: IntProperty(name="Seed", default=0, min=0, description="Random seed of the strands")
     # texture (rebake) settings

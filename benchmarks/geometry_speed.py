@@ -8,6 +8,8 @@
 3. What "model only what the scene requires" saves, camera near and far: vertices, evaluation time and
    the image difference against the full coat (every edge finned, the maximum shell count).
 4. Texture memory of the bear preset.
+5. The viewport options at ~100 000 skin vertices (16 shells, camera near): fins on every edge,
+   silhouette fins only, no fins, camera culling: vertices and evaluation time (paired medians).
 """
 
 import argparse
@@ -102,6 +104,36 @@ def main(argv=None):
     bear = add_fur(small, resolution=512)
     print(f"4. bear preset textures ({bear.pelt.slices} slices at {bear.pelt.resolution}^2): "
           f"{bear.pelt.texture_bytes:,} bytes ({bear.pelt.texture_bytes / 2**20:.2f} MiB) before GPU mip maps")
+
+    # 5. the viewport options where their geometry cost shows
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    s = surface(seg, rings)
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    cam.location, cam.rotation_euler = (0, -3.0, 0), (math.pi / 2, 0, 0)
+    fur = add_fur(s, shells=16, auto_shells=False)
+    fur.pelt.stable_mode = "OFF"
+    options = {"every edge": {}, "silhouette fins": {"silhouette_fins": True}, "no fins": {"fins": False},
+               "camera culling": {"camera_culling": True}}
+
+    def use(settings):
+        fur.pelt.silhouette_fins = settings.get("silhouette_fins", False)
+        fur.pelt.fins = settings.get("fins", True)
+        fur.pelt.camera_culling = settings.get("camera_culling", False)
+        return evaluate(fur, repeat=1)
+
+    counts = {name: use(kw)[1] for name, kw in options.items()}
+    paired = {name: [] for name in options}
+    for _ in range(3 if args.quick else 9):
+        base_t = use({})[0]
+        for name, kw in options.items():
+            paired[name].append(use(kw)[0] / base_t)
+    print(f"5. {len(s.data.vertices)} skin vertices, 16 shells, camera 3 units from a unit sphere:")
+    for name in options:
+        print(f"   {name:>16}: {counts[name]:>9} vertices ({counts[name] / counts['every edge']:.0%}), "
+              f"evaluation {float(np.median(paired[name])):.2f}x fins on every edge")
 
     # 3. what auto shells and silhouette fins save
     bpy.ops.wm.read_homefile(use_empty=True)

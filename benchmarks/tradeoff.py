@@ -163,6 +163,8 @@ def main(argv=None):
     ap.add_argument("--repeat", action="store_true", help="--quick: render each image twice too (later-frame times)")
     ap.add_argument("--density", type=float, default=1500.0, help="--quick: the sphere's hairs per unit area")
     ap.add_argument("--images", type=Path, default=None, help="also save every render here as PNG")
+    ap.add_argument("--lod", type=int, default=0, metavar="PX",
+                    help="only Auto against the full coat (64 shells) at the main and far cameras, PX pixels, no curves")
     args = ap.parse_args(argv)
     size = args.size or (48 if args.quick else 128)
     samples = args.samples or (1 if args.quick else 2)
@@ -170,6 +172,8 @@ def main(argv=None):
     TWICE = args.repeat or not args.quick
     IMAGES = args.images
     pelt = install()
+    if args.lod:
+        return level_of_detail(pelt, args.lod, samples)
     scene, skin, fur, cameras = sphere_scene(pelt, args.density) if args.quick else bear_scene(pelt, size)
     scene.render.film_transparent = True
     resolution, slices = fur.pelt.resolution, fur.pelt.slices
@@ -244,6 +248,30 @@ def main(argv=None):
     return 0
 
 
+def level_of_detail(pelt, size, samples):
+    """Auto shells near and far on the bear at ``size`` pixels: vertices and SSIM against 64 shells."""
+    scene, bear, fur, cameras = bear_scene(pelt, size)
+    scene.render.film_transparent = True
+    resolution, slices = fur.pelt.resolution, fur.pelt.slices
+    main_cam = cameras["main"]
+    far = (tuple(np.array(main_cam[1]) + 3.0 * (np.array(main_cam[0]) - np.array(main_cam[1]))), main_cam[1])
+    body = None
+    for cam_name, (location, target) in (("main", main_cam), ("far", far)):
+        aim(scene.camera, location, target)
+        shots = {}
+        for name, settings in (("64 shells", dict(BASE, auto_shells=False, shells=64)), ("default", dict(BASE))):
+            apply(pelt, fur, settings, resolution, slices)
+            _, n = evaluate(fur, repeat=1)
+            shots[name] = (render(scene, size, samples, EEVEE)[0], n)
+        fur.hide_render = True
+        body = render(scene, size, 1, "CYCLES")[0][..., 3] > 0.5
+        fur.hide_render = False
+        full, auto = shots["64 shells"], shots["default"]
+        print(f"{cam_name:5s} {size} px: Auto {auto[1]} vertices ({auto[1] / full[1]:.0%} of 64 shells' {full[1]}), "
+              f"SSIM against 64 shells {compare(auto[0], full[0], body)[0]:.3f}", flush=True)
+    return 0
+
+
 def write(out: Path, rows, size, samples, scene_name):
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "tradeoff.csv", "w", newline="") as f:
@@ -280,17 +308,19 @@ def plot(path, rows):
     img = Image.new("RGB", (w, h), "white")
     d = ImageDraw.Draw(img)
     pts = [(math.log10(max(r["render_ratio"], 1e-3)), r["ssim"]) for r in rows]
-    x0, x1 = min(p[0] for p in pts) - 0.1, max(max(p[0] for p in pts), 0.0) + 0.1
-    y0, y1 = min(min(p[1] for p in pts), 0.5) - 0.02, 1.0
+    x0, x1 = min(p[0] for p in pts) - 0.1, max(p[0] for p in pts) + 0.1   # the coat's range: the curves sit at 1x, SSIM 1
+    y0, y1 = min(p[1] for p in pts) - 0.02, min(max(p[1] for p in pts) + 0.02, 1.0)
     to = lambda p: (m + (p[0] - x0) / (x1 - x0) * (w - 2 * m), h - m - (p[1] - y0) / (y1 - y0) * (h - 2 * m))   # noqa: E731
     d.rectangle([m, m, w - m, h - m], outline="black")
     d.text((w // 2 - 110, h - m + 25), "render time / curves render (log10)", fill="black")
     d.text((8, m - 20), "SSIM against the curves (EEVEE, 2x downsampled)", fill="black")
-    for tick in np.arange(math.floor(x0 * 2) / 2, x1 + 1e-9, 0.5):
+    for tick in np.arange(math.floor(x0 * 10) / 10, x1 + 1e-9, 0.1 if x1 - x0 < 1.5 else 0.5):
+        if tick < x0:
+            continue
         x, _ = to((tick, y0))
         d.line([x, h - m, x, h - m + 5], fill="black")
         d.text((x - 12, h - m + 8), f"{10 ** tick:.2g}x", fill="black")
-    for tick in np.arange(math.ceil(y0 * 20) / 20, y1 + 1e-9, 0.05):
+    for tick in np.arange(math.ceil(y0 * 100) / 100, y1 + 1e-9, 0.01 if y1 - y0 < 0.15 else 0.05):
         _, y = to((x0, tick))
         d.line([m - 5, y, m, y], fill="black")
         d.text((m - 40, y - 6), f"{tick:.2f}", fill="black")
@@ -300,9 +330,8 @@ def plot(path, rows):
         x, y = to(p)
         colour = "red" if i in front else "navy"
         d.ellipse([x - 4, y - 4, x + 4, y + 4], fill=colour)
-        d.text((x + 6, y - 6), r["config"], fill=colour)
-    x, _ = to((0.0, y0))
-    d.line([x, m, x, h - m], fill="grey")
+        d.text((x + 6, y - 6 + 10 * (i % 2)), r["config"], fill=colour)   # alternate rows: fewer overlaps
+    d.text((w - m - 230, m + 8), "the curves themselves: 1x, SSIM 1", fill="grey")
     img.save(path)
 
 

@@ -665,3 +665,21 @@ def test_coat_renders_the_same_without_pelt_installed(tmp_path):
     img.pixels.foreach_get(again)
     again = again.reshape(48, 48, 4)
     assert np.abs(again - image).mean() < 0.01                        # and renders the same without Pelt
+
+
+def test_choosing_a_preset_changes_the_coat(blender):
+    import json
+    s = sphere(12, 6, name="Bunny")
+    add_fur(s, preset="velvet")
+    fur = coat(s)
+    key, height = fur.pelt.texture_key, fur.pelt.height
+    colour = np.array(fur.pelt.color_image.pixels[:])
+    fur.pelt.preset = "shaggy"
+    shaggy = blender.furgen.PRESETS["shaggy"]
+    assert json.loads(fur.pelt.params_json) == shaggy.to_json()
+    assert fur.pelt.height == pytest.approx(shaggy.max_height) != pytest.approx(height)
+    assert fur.pelt.slices == shaggy.shells and fur.pelt.resolution == str(shaggy.resolution)
+    assert fur.pelt.texture_key != key and fur.pelt.texture_key == F.texture_key(fur)
+    new = np.array(fur.pelt.color_image.pixels[:])
+    assert new.shape != colour.shape or not np.array_equal(new, colour)   # the textures were baked again
+    assert not any(".00" in n for names in datablock_names().values() for n in names)
