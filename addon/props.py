@@ -66,7 +66,8 @@ FUR_SHADOWS = [
     ("NONE", "None", "The coat casts no shadow (the skin still does)", 0),
     ("PROXY", "Proxy", "One shadow-only shell at half the fur height casts for the whole coat, on other objects "
                        "and the coat's far side: about the price of None in EEVEE", 1),
-    ("FULL", "Full", "Every shell and fin casts: strand-level self-shadowing, at several times the render time in EEVEE", 2),
+    ("FULL", "Full", "Every shell and fin casts: strand-level self-shadowing, for up to several times the render time "
+                     "in EEVEE (more with samples and shells)", 2),
 ]
 STABLE_MODES = [
     ("OFF", "Off", "Every frame builds the shells and fins its camera needs (the topology may change)", 0),
