@@ -123,11 +123,11 @@ def convert(context, fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None, name
     obj.parent = surface
     obj.matrix_parent_inverse.identity()
     obj.matrix_basis.identity()
-    from .fur import CURVES, _drop_orphans, owned
+    from .fur import CURVES, QUIET, _drop_orphans, owned
     before = owned(obj) if CURVES in obj else []
     obj[CURVES] = True
     for key, value in fur.items():   # the look its material reads, as the coat's own materials do
-        if key.startswith("pelt_") and key not in (CURVES, "pelt_quiet"):
+        if key.startswith("pelt_") and key not in (CURVES, QUIET):
             obj[key] = value
     # it holds what it draws with, so removing the coat leaves its sheen working
     s = obj.pelt

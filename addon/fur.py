@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from contextlib import contextmanager
 
 import numpy as np
 import bpy
@@ -325,9 +326,8 @@ def build(context, fur, progress=None):
     _build_materials(fur)
     s.texture_bytes = _texture_bytes(fur)
     M.apply_look(fur, material_settings(s))
-    sync_geometry(fur)
     _focal_driver(fur, context.scene)
-    sync_shadows(fur)
+    sync_shadows(fur)   # and the geometry inputs, the proxy's with them
     check_cycles_bounces(context.scene, fur)
     _drop_orphans(before)
     scan_shot(context.scene, [fur])
@@ -437,14 +437,14 @@ PROXY = "pelt_shadow_proxy"   # ID property on a shadow proxy object
 
 def sync_shadows(fur):
     """Make what casts the coat's shadows match its Fur Shadows mode: the coat itself (Full), a
-    shadow-only proxy object (Proxy) or nothing (None)."""
+    shadow-only proxy object (Proxy) or nothing (None); then push the geometry inputs to both."""
     s = fur.pelt
     fur.visible_shadow = s.fur_shadows == "FULL"
     if s.fur_shadows == "PROXY":
         _make_proxy(fur)
-        sync_geometry(fur)
     else:
         _drop_proxy(fur)
+    sync_geometry(fur)
 
 
 def _make_proxy(fur):
@@ -502,11 +502,16 @@ def _bake_proxy(context, fur):
         mesh = bpy.data.meshes.new_from_object(proxy.evaluated_get(dg), depsgraph=dg)
     finally:
         proxy.hide_viewport = True
-    old = proxy.data
     proxy.modifiers.remove(proxy.modifiers[PROXY_MODIFIER])
-    proxy.data = mesh
-    mesh.name = f"{proxy.name} Baked"
-    if old.users == 0:
+    _swap_mesh(proxy, mesh)
+
+
+def _swap_mesh(obj, mesh):
+    """``obj`` now shows ``mesh`` (named "<object> Baked"); its old mesh goes if nothing else uses it."""
+    old = obj.data
+    obj.data = mesh
+    mesh.name = f"{obj.name} Baked"
+    if old is not None and old.users == 0:
         bpy.data.meshes.remove(old)
 
 
@@ -585,13 +590,9 @@ def scan_shot(scene, furs=None) -> dict:
 
 
 def _set_stable(fur, count, signature):
-    s = fur.pelt
-    fur["pelt_quiet"] = True
-    try:
+    with quiet(fur) as s:
         s.stable_shells = count
         s.scanned_shot = signature
-    finally:
-        del fur["pelt_quiet"]
     sync_geometry(fur)
 
 
@@ -636,26 +637,22 @@ def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFA
         fur.matrix_parent_inverse.identity()
         fur.matrix_basis.identity()
     try:
-        fur["pelt_quiet"] = True   # property callbacks wait: the coat is built once, at the end
-        s = fur.pelt
-        s.is_fur = True
-        s.surface = surface
-        s.preset = preset
-        _take_preset(s, base, params, overrides)
-        s.fur_shadows = s.fur_shadows   # set, not defaulted: files from before Fur Shadows are told apart by this
-        for key in ("auto_shells", "min_shells", "pixels_per_shell", "fins", "silhouette_fins", "stable_mode",
-                    "density_mask", "length_map", "seed", "texture_lod", "fur_shadows", "camera_culling", "cull_margin"):
-            if key in overrides:
-                setattr(s, key, overrides[key])
-        s.uv_map = overrides.get("uv_map") or (surface.data.uv_layers.active.name if surface.data.uv_layers.active else "")
-        s.uv_scale = uv_scale(surface, s.uv_map, s.tile_size)
-        del fur["pelt_quiet"]
+        with quiet(fur) as s:   # the coat is built once, at the end
+            s.is_fur = True
+            s.surface = surface
+            s.preset = preset
+            _take_preset(s, base, params, overrides)
+            s.fur_shadows = s.fur_shadows   # set, not defaulted: files from before Fur Shadows are told apart by this
+            for key in ("auto_shells", "min_shells", "pixels_per_shell", "fins", "silhouette_fins", "stable_mode",
+                        "density_mask", "length_map", "seed", "texture_lod", "fur_shadows", "camera_culling", "cull_margin"):
+                if key in overrides:
+                    setattr(s, key, overrides[key])
+            s.uv_map = overrides.get("uv_map") or (surface.data.uv_layers.active.name if surface.data.uv_layers.active else "")
+            s.uv_scale = uv_scale(surface, s.uv_map, s.tile_size)
         build(context, fur, progress)
     except Exception:
         if made:
             remove(fur)
-        elif "pelt_quiet" in fur:
-            del fur["pelt_quiet"]
         raise
     return fur
 
@@ -683,19 +680,31 @@ def apply_preset(context, fur):
     from .. import furgen
     s = fur.pelt
     params = furgen.PRESETS[s.preset]
-    fur["pelt_quiet"] = True
-    try:
+    with quiet(fur):
         _take_preset(s, params, params, {})
         if s.surface is not None:
             s.uv_scale = uv_scale(s.surface, s.uv_map, s.tile_size)
-    finally:
-        del fur["pelt_quiet"]
     build(context, fur)
 
 
+QUIET = "pelt_quiet"   # ID property: the coat's property callbacks wait
+
+
+@contextmanager
+def quiet(fur):
+    """While inside, property callbacks on ``fur`` do nothing: several settings are written and the
+    caller updates once after. Yields the coat's settings."""
+    fur[QUIET] = True
+    try:
+        yield fur.pelt
+    finally:
+        if QUIET in fur:
+            del fur[QUIET]
+
+
 def listening(fur) -> bool:
-    """Whether property changes on ``fur`` should update it now (not while create() writes them)."""
-    return fur.pelt.is_fur and "pelt_quiet" not in fur
+    """Whether property changes on ``fur`` should update it now (not while settings are written in bulk)."""
+    return fur.pelt.is_fur and QUIET not in fur
 
 
 def _rename_for(heir, items):
@@ -721,7 +730,7 @@ def remove(fur):
         _rename_for(heir, [x for x in owned(heir) if x in items and x.name.startswith(f"Pelt {name} ")
                            or x in items and x.name in (f"Pelt {name}", f"Pelt Lights {name}")])
     if not all_coats():
-        for group in (G.find_proxy_group(), G.find_core(), M.find_shading()):
+        for group in (G.find_core(), M.find_shading()):
             if group is not None and group.users == 0:
                 bpy.data.node_groups.remove(group)
 
@@ -766,16 +775,12 @@ def bake_to_mesh(context, fur, export_ready=False):
         _drop_proxy(fur)
     else:
         _bake_proxy(context, fur)
-    old = fur.data
     modifier = fur.modifiers["Pelt"]
     for name in DRIVEN:
         fur.driver_remove(G.input_path(modifier, name))
     wrapper = fur.pelt.wrapper
     fur.modifiers.remove(modifier)
-    fur.data = mesh
-    mesh.name = f"{fur.name} Baked"
-    if old.users == 0:
-        bpy.data.meshes.remove(old)
+    _swap_mesh(fur, mesh)
     if A.UV in mesh.uv_layers:   # the UV map exporters (glTF) take
         mesh.uv_layers.active = mesh.uv_layers[A.UV]
     before = owned(fur)

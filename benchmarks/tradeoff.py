@@ -62,9 +62,9 @@ def sphere_scene(pelt, density):
 def bear_scene(pelt, size):
     from helpers import demo_bear
     scene, bear, fur, _ = demo_bear(pelt, "--resolution", str(size))
-    cam = scene.camera
-    return scene, bear, fur, {"main": (cam.location.copy(), (0.0, 0.0, 1.3)),
-                              "grazing": ((3.6, -2.2, 1.5), (0.45, 0.0, 1.2))}
+    main = (tuple(scene.camera.location), (0.0, 0.0, 1.3))
+    far = (tuple(np.array(main[1]) + 3.0 * (np.array(main[0]) - np.array(main[1]))), main[1])   # pulled back 3x
+    return scene, bear, fur, {"main": main, "grazing": ((3.6, -2.2, 1.5), (0.45, 0.0, 1.2)), "far": far}
 
 
 def aim(cam, location, target):
@@ -102,8 +102,8 @@ def keep(img, camera, name):
         return
     from PIL import Image
     IMAGES.mkdir(parents=True, exist_ok=True)
-    rgb = np.clip(img[::-1, :, :3], 0.0, 1.0)
-    rgb = np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * rgb ** (1 / 2.4) - 0.055)
+    from furgen.export import srgb_encode
+    rgb = srgb_encode(img[::-1, :, :3])
     Image.fromarray((rgb * 255 + 0.5).astype(np.uint8)).save(IMAGES / f"{camera} {name}.png".replace(",", ""))
 
 
@@ -189,10 +189,7 @@ def main(argv=None):
     scene.render.hair_type = "STRIP"
     other.hide_render = True
     rows = []
-    if not args.quick:
-        far = cameras["main"]
-        cameras["far"] = (tuple(np.array(far[1]) + 3.0 * (np.array(far[0]) - np.array(far[1]))), far[1])
-    else:
+    if args.quick:
         cameras.pop("grazing")
     for cam_name, (location, target) in cameras.items():
         aim(scene.camera, location, target)
@@ -253,10 +250,8 @@ def level_of_detail(pelt, size, samples):
     scene, bear, fur, cameras = bear_scene(pelt, size)
     scene.render.film_transparent = True
     resolution, slices = fur.pelt.resolution, fur.pelt.slices
-    main_cam = cameras["main"]
-    far = (tuple(np.array(main_cam[1]) + 3.0 * (np.array(main_cam[0]) - np.array(main_cam[1]))), main_cam[1])
-    body = None
-    for cam_name, (location, target) in (("main", main_cam), ("far", far)):
+    for cam_name in ("main", "far"):
+        location, target = cameras[cam_name]
         aim(scene.camera, location, target)
         shots = {}
         for name, settings in (("64 shells", dict(BASE, auto_shells=False, shells=64)), ("default", dict(BASE))):
