@@ -67,9 +67,9 @@ def bake_textures(label: str, textures, lod: int = 0, existing=None) -> dict:
     color_im = _image(f"Pelt {label} Color", color.shape[1], color.shape[0], existing=existing.get("color"))
     _write(color_im, color, "Color")
     nbytes = sum(im.size[0] * im.size[1] * 4 for im in (*images, fin_im, color_im))
-    stored = np.round(padded[:count] * 255.0) / 255.0   # as the 8-bit images hold them
+    codes = np.rint(np.clip(padded[:count], 0.0, 1.0) * 255.0).astype(np.uint8)   # as the 8-bit images hold them
     return {"shells": images, "fin": fin_im, "color": color_im, "bytes": nbytes, "slices": count,
-            "mean_brightness": float(color[..., 0].mean()), "depths": furgen.slice_depths(stored)}
+            "mean_brightness": float(color[..., 0].mean()), "depths": furgen.slice_depths_8bit(codes)}
 
 
 def bake_lut(label: str, size: int, shininess: float, existing=None):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections import Counter
 from contextlib import contextmanager
 
 import numpy as np
@@ -23,6 +24,8 @@ from ..shaders.nodetree import add_driver
 from . import bake as B
 from . import geometry as G
 from . import gltf as GLTF
+from . import motion as MO
+from . import strand_props as SP
 
 DEFAULT_VERTEX_LIMIT = 20_000_000
 BAKED = "pelt_baked"   # ID property on an object that was a coat and was baked to a plain mesh
@@ -65,6 +68,9 @@ def check_surface(obj):
         raise PeltError(f"'{obj.name}' has no faces: fur grows on faces")
     if obj.pelt.is_fur:
         raise PeltError(f"'{obj.name}' is a Pelt coat itself; select its surface instead")
+    if obj.library is not None:
+        raise PeltError(f"'{obj.name}' is linked from '{obj.library.filepath}' and cannot be changed here: make a "
+                        f"library override of it (Object > Library Override > Make) and add fur to that")
 
 
 def estimate(surface, shells: int, fins: bool) -> int:
@@ -97,12 +103,16 @@ def uv_scale(surface, uv_map: str, tile_size: float) -> float:
 
 
 def params_of(settings) -> "furgen.FurParams":  # noqa: F821
+    """The coat's FurGen parameters from its settings (ValueError, naming the parameter, if one is bad)."""
     from .. import furgen
 
     base = furgen.FurParams.from_json(json.loads(settings.params_json)) if settings.params_json else furgen.PRESETS[settings.preset]
+    strands = SP.params(settings) if settings.strand_settings else {}
+    if settings.strand_settings:
+        strands["color_variation"] = settings.color_variation
     return base.replace(shells=settings.slices, resolution=int(settings.resolution), max_height=settings.height,
-                        density=settings.density, shininess=settings.shininess,
-                        root_color=tuple(settings.root_color), tip_color=tuple(settings.tip_color))
+                        density=settings.density, tile_size=settings.tile_size, shininess=settings.shininess,
+                        root_color=tuple(settings.root_color), tip_color=tuple(settings.tip_color), **strands)
 
 
 def material_settings(settings) -> dict:
@@ -113,12 +123,14 @@ def _digest(data) -> str:
     return hashlib.sha1(json.dumps(data, sort_keys=True, default=list).encode()).hexdigest()
 
 
-def texture_key(fur) -> str:
+def texture_key(fur, params=None) -> str:
     """What the texture images depend on (not the colours, shininess or height: the shader and the
-    geometry apply those)."""
-    p = params_of(fur.pelt).to_json()
-    for live in ("root_color", "tip_color", "shininess", "lut_size", "memory_limit"):
-        p.pop(live, None)
+    geometry apply those). A texture map counts by the digest of its pixels."""
+    from .. import furgen
+    params = params or params_of(fur.pelt)
+    p = {name: (SP.key(getattr(params, name)) if spec.per_strand else getattr(params, name))
+         for name, spec in furgen.SPECS.items()
+         if name not in ("root_color", "tip_color", "shininess", "lut_size", "memory_limit")}
     return _digest({"params": p, "seed": fur.pelt.seed, "lod": fur.pelt.texture_lod})
 
 
@@ -150,7 +162,7 @@ def owned(fur):
     s = fur.pelt
     out = textures_of(fur) + materials_of(fur)
     out += [x for x in (s.lut, s.lights, s.wrapper, s.shadow_material) if x is not None]
-    return out
+    return out + SP.map_images(s)
 
 
 def _shared(fur, item) -> bool:
@@ -234,19 +246,36 @@ def _texture_bytes(fur) -> int:
 
 # --- building ---------------------------------------------------------------------------------------
 
-def _build_textures(fur, step):
+PIXELS = {}   # image session id -> the texture or lookup key its pixels were baked for: undo restores
+              # settings, never pixels, so this lives outside the file (see restore_pixels)
+WORK = Counter()   # what the builds actually redid, by kind: tests count it ("textures", "lut", "materials", "geometry")
+
+
+def _scaled(steps, low, high):
+    """Pass on a generator's progress mapped into [low, high]; its return value."""
+    while True:
+        try:
+            yield low + (high - low) * next(steps)
+        except StopIteration as done:
+            return done.value
+
+
+def _textures_current(fur, key) -> bool:
+    s = fur.pelt
+    return s.texture_key == key and s.color_image is not None and s.fin_image is not None and len(s.shell_images) > 0
+
+
+def _texture_steps(fur, params, key):
+    """Generate and bake the coat's textures, yielding between the two halves (each under a second at
+    the bear preset here). Returns the FurGen textures, or None when a donor's were taken."""
     from .. import furgen
 
     s = fur.pelt
-    key = texture_key(fur)
     donor = next((o for o in holders() if o != fur and o.pelt.texture_key == key and o.pelt.color_image), None)
     if donor is not None:
         _copy_textures(fur, donor)
-        return
-    params = params_of(s)
-    step(0.05)
-    tex = furgen.generate(params, rng=s.seed)
-    step(0.6)
+        return None
+    tex = yield from _scaled(furgen.generate_steps(params, rng=s.seed), 0.05, 0.45)
     mine = textures_of(fur)
     existing = None if any(_shared(fur, im) for im in mine) else {
         "shells": [r.image for r in s.shell_images], "fin": s.fin_image, "color": s.color_image}
@@ -257,12 +286,18 @@ def _build_textures(fur, step):
     s.lean = float(np.linalg.norm(tex.lean))
     s.texture_key = key
     s.baked_slices = baked["slices"]
+    for im in textures_of(fur):
+        PIXELS[_uid(im)] = key
+    WORK["textures"] += 1
     return tex
 
 
 def _build_lut(fur, scene):
     s = fur.pelt
     key = lut_key(fur)
+    if s.lut_key == key and s.lut is not None and s.lights is not None:
+        return
+    WORK["lut"] += 1
     donor = next((o for o in holders() if o != fur and o.pelt.lut_key == key and o.pelt.lut and o.pelt.lights), None)
     if donor is not None:
         s.lut, s.lights, s.lut_key = donor.pelt.lut, donor.pelt.lights, key
@@ -274,18 +309,45 @@ def _build_lut(fur, scene):
     s.lights = M.lights_group(datablock_name(_label(fur), "lights"), s.lut, scene, existing=lights)
     s.lights[B.ROLE] = "lights"
     s.lut_key = key
+    PIXELS[_uid(s.lut)] = key
+
+
+def _uid(item):
+    return getattr(item, "session_uid", None) or item.name
+
+
+def material_key(fur) -> str:
+    """What the materials and the wrapper group are built from: the images and lights they point to,
+    and the slices and their depths."""
+    s = fur.pelt
+    items = [r.image for r in s.shell_images] + [s.fin_image, s.color_image, s.lights]
+    return _digest({"ids": [None if x is None else _uid(x) for x in items], "slices": _baked_slices(fur),
+                    "depths": s.slice_depths, "fin": round(s.fin_brightness, 6)})
+
+
+def _materials_current(fur, key) -> bool:
+    s = fur.pelt
+    mod = fur.modifiers.get("Pelt")
+    return (s.material_key == key and s.wrapper is not None and s.fin_material is not None and mod is not None
+            and mod.node_group == s.wrapper and len(s.shell_materials) == len(s.shell_images)
+            and all(r.material is not None for r in s.shell_materials))
 
 
 def _build_materials(fur):
     """Materials and the wrapper group for the coat's current textures and lights (shared with a coat
     that has the very same images, lights and look)."""
     s = fur.pelt
+    key = material_key(fur)
+    if _materials_current(fur, key):
+        return
+    WORK["materials"] += 1
     shells = [r.image for r in s.shell_images]
     donor = next((o for o in holders() if o != fur and o.pelt.is_fur and o.pelt.wrapper is not None
                   and [r.image for r in o.pelt.shell_images] == shells and o.pelt.lights == s.lights
                   and len(o.pelt.shell_materials) == len(shells)), None)
     if donor is not None:
         _set_materials(fur, materials_of(donor)[:-1], donor.pelt.fin_material, donor.pelt.wrapper)
+        s.material_key = key
         return
     slices = _baked_slices(fur)
     own = [m for m in materials_of(fur) if not _shared(fur, m)]
@@ -303,6 +365,7 @@ def _build_materials(fur):
     wrapper = G.wrapper_group(datablock_name(label, "wrapper"), shell_mats, fin_mat, slices, _depths(fur), existing=wrapper)
     wrapper[B.ROLE] = "wrapper"
     _set_materials(fur, shell_mats, fin_mat, wrapper)
+    s.material_key = key
 
 
 def _depths(fur):
@@ -315,24 +378,55 @@ def _baked_slices(fur) -> int:
     return fur.pelt.baked_slices or fur.pelt.slices
 
 
-def build(context, fur, progress=None):
-    """(Re)generate what the coat's settings need: textures, lookup texture, materials and groups."""
+def build_steps(context, fur, force=False):
+    """(Re)generate what the coat's settings need, and only that: textures when their key changed,
+    lookup texture and lights when shininess did, materials and groups when what they point to did.
+    A generator yielding progress in [0, 1] between steps (the live rebake runs one step a timer tick);
+    it checks every setting before it changes anything, and returns the FurGen textures if it made any.
+    ``force`` rebakes everything (Bake Textures)."""
+    from .. import furgen
+
     s = fur.pelt
-    step = progress or (lambda _v: None)
+    params = params_of(s)   # ValueError names a bad setting: nothing has changed yet
+    need = furgen.estimate_bytes(params)
+    if need > params.memory_limit:
+        raise PeltError(f"these textures need about {need / 2**20:.0f} MiB, over the {params.memory_limit / 2**20:.0f} MiB "
+                        f"limit; lower the resolution, slices or density")
+    if force:
+        s.texture_key = s.lut_key = s.material_key = ""
+    yield 0.05
     before = owned(fur)
-    tex = _build_textures(fur, step)
-    step(0.8)
+    tex = None
+    key = texture_key(fur, params)
+    if not _textures_current(fur, key):
+        tex = yield from _texture_steps(fur, params, key)
+        yield 0.8
     _build_lut(fur, context.scene)
+    yield 0.85
     _build_materials(fur)
+    yield 0.9
     s.texture_bytes = _texture_bytes(fur)
     M.apply_look(fur, material_settings(s))
     _focal_driver(fur, context.scene)
     sync_shadows(fur)   # and the geometry inputs, the proxy's with them
+    yield 0.95
     check_cycles_bounces(context.scene, fur)
     _drop_orphans(before)
     scan_shot(context.scene, [fur])
-    step(1.0)
+    s.bake_error = ""
+    yield 1.0
     return tex
+
+
+def build(context, fur, progress=None, force=False):
+    """Run :func:`build_steps` to the end at once; returns the FurGen textures if it made any."""
+    step = progress or (lambda _v: None)
+    steps = build_steps(context, fur, force=force)
+    while True:
+        try:
+            step(next(steps))
+        except StopIteration as done:
+            return done.value
 
 
 def _own_materials(fur):
@@ -358,8 +452,9 @@ def sync_materials(fur):
     properties), so no material, texture or geometry changes, shared or not."""
     M.apply_look(fur, material_settings(fur.pelt))
     mod = fur.modifiers.get("Pelt")
-    if mod is not None and mod.node_group is not None:
+    if mod is not None and mod.node_group is not None and G.get_input(mod, "Fin Fade Angle") != fur.pelt.fin_fade_angle:
         G.set_input(mod, "Fin Fade Angle", fur.pelt.fin_fade_angle)   # silhouette fins follow the fade
+        WORK["geometry"] += 1
         fur.update_tag()
 
 
@@ -378,8 +473,28 @@ def rebake_lut(fur, scene):
     else:
         B.bake_lut(_label(fur), s.lut.size[0], s.shininess, existing=s.lut)
         s.lut_key = lut_key(fur)
+        PIXELS[_uid(s.lut)] = s.lut_key
     _drop_orphans(before)
     return s.lut
+
+
+def restore_pixels(context, fur) -> bool:
+    """After undo or redo: Blender put the settings back but not the images' pixels. Rebake what was
+    baked for other settings than the coat now holds. True if anything was rebaked."""
+    s = fur.pelt
+    if s.color_image is None or not s.shell_images:   # redone before its first bake had finished
+        build(context, fur)
+        return True
+    stale_textures = any(PIXELS.get(_uid(im), s.texture_key) != s.texture_key for im in textures_of(fur))
+    stale_lut = s.lut is not None and PIXELS.get(_uid(s.lut), s.lut_key) != s.lut_key
+    if not (stale_textures or stale_lut):
+        return False
+    if stale_textures:
+        s.texture_key = ""
+    if stale_lut:
+        s.lut_key = ""
+    build(context, fur)
+    return True
 
 
 def sync_geometry(fur):
@@ -388,6 +503,7 @@ def sync_geometry(fur):
     mod = fur.modifiers.get("Pelt")
     if mod is None or mod.node_group is None:
         return
+    WORK["geometry"] += 1
     slices = _baked_slices(fur)
     mode = {"OFF": G.STABLE_OFF, "RENDERS": G.STABLE_RENDERS, "ALWAYS": G.STABLE_ALWAYS}[s.stable_mode]
     values = {
@@ -399,16 +515,73 @@ def sync_geometry(fur):
         "Density Mask": s.density_mask, "Length Map": s.length_map, "UV Map": s.uv_map,
         "Tile Size": s.tile_size, "UV Scale": s.uv_scale, "Lean": s.lean, "Comb Angle": s.comb_angle,
         "Comb Map": s.comb_map, "Camera Culling": s.camera_culling, "Cull Margin": s.cull_margin,
+        "Motion": bool(MO.parts_of(s)),
     }
     for name, value in values.items():
         G.set_input(mod, name, value)
     proxy = s.shadow_proxy.modifiers.get(PROXY_MODIFIER) if s.shadow_proxy is not None else None
     if proxy is not None and proxy.node_group is not None:   # the proxy stands for the whole coat: never culled
-        for name, value in dict(values, **{"Camera Culling": False, "Material": s.shadow_material}).items():
+        for name, value in dict(values, **{"Camera Culling": False, "Motion": False, "Material": s.shadow_material}).items():
             G.set_input(proxy, name, value)
         s.shadow_proxy.update_tag()
+    motion = fur.modifiers.get(MO.MODIFIER)
+    if motion is not None and motion.node_group is not None:
+        for name, value in {"Surface": s.surface, "Height": s.height, "Length Map": s.length_map,
+                            "Stiffness": s.motion_stiffness, "Droop": s.motion_droop, "Gravity": tuple(s.motion_gravity),
+                            "Wind": s.motion_wind, "Wind Direction": tuple(s.motion_wind_direction),
+                            "Gust Size": s.motion_gust_size, "Gust Speed": s.motion_gust_speed,
+                            "Inertia": s.motion_inertia, "Spring": s.motion_spring, "Damping": s.motion_damping}.items():
+            G.set_input(motion, name, value)
     check_cycles_bounces(bpy.context.scene, fur)   # more shells may need more transparent bounces
     fur.update_tag()
+
+
+def sync_motion(fur):
+    """Give the coat the motion modifier its settings need (its group built from the parts they use),
+    or none at all when every amount is zero; then push the inputs."""
+    s = fur.pelt
+    parts = MO.parts_of(s)
+    mod = fur.modifiers.get(MO.MODIFIER)
+    if not parts:
+        if mod is not None:
+            fur.modifiers.remove(mod)
+            s.motion_baked = False
+            _drop_motion_groups()
+    else:
+        group = MO.motion_group(parts)
+        if mod is None:
+            mod = fur.modifiers.new(MO.MODIFIER, "NODES")   # after "Pelt": it moves the coat Pelt built
+        if mod.node_group != group:
+            mod.node_group = group   # a new group: Blender drops the old bake with it
+            s.motion_baked = False
+            _drop_motion_groups()
+    sync_geometry(fur)
+
+
+def bake_motion(context, fur, free=False):
+    """Store the coat's inertia simulation in the .blend (packed, as Blender's own simulation bakes can
+    be), so any frame renders alone, on a farm, where Pelt is not installed, as it played here.
+    ``free`` deletes the bake. Returns the frames baked."""
+    mod = fur.modifiers.get(MO.MODIFIER)
+    if mod is None or "inertia" not in MO.parts_of(fur.pelt):
+        raise PeltError(f"'{fur.name}' has no inertia to bake (droop and wind follow the frame: they need no bake)")
+    with context.temp_override(object=fur, active_object=fur, selected_objects=[fur], selected_editable_objects=[fur]):
+        for bake in mod.bakes:
+            if free:
+                bpy.ops.object.geometry_node_bake_delete_single(session_uid=fur.session_uid, modifier_name=mod.name, bake_id=bake.bake_id)
+            else:
+                if not bpy.data.filepath:
+                    raise PeltError("save the file first: the motion bake is packed into the saved .blend")
+                mod.bake_target = "PACKED"
+                bpy.ops.object.geometry_node_bake_single(session_uid=fur.session_uid, modifier_name=mod.name, bake_id=bake.bake_id)
+    fur.pelt.motion_baked = not free
+    scene = context.scene
+    return scene.frame_end - scene.frame_start + 1
+
+
+def _drop_motion_groups():
+    for group in [g for g in bpy.data.node_groups if MO.TAG in g and g.users == 0]:
+        bpy.data.node_groups.remove(group)
 
 
 DRIVEN = ("Focal Pixels", "Frame Width", "Frame Height")
@@ -603,8 +776,9 @@ def shot_is_stale(scene, fur) -> bool:
 
 # --- create, remove, bake ---------------------------------------------------------------------------
 
-def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFAULT_VERTEX_LIMIT, progress=None):
-    """Give ``surface`` a coat (or update the one it has). Raises PeltError before changing anything."""
+def plan(surface, *, preset="bear", overrides=None, vertex_limit=DEFAULT_VERTEX_LIMIT):
+    """Every check :func:`create` makes before it changes anything: (preset params, params with the
+    overrides). Raises PeltError saying what is wrong."""
     from .. import furgen
 
     check_surface(surface)
@@ -625,7 +799,14 @@ def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFA
     if furgen.estimate_bytes(params) > params.memory_limit:
         raise PeltError(f"these textures need about {furgen.estimate_bytes(params) / 2**20:.0f} MiB, over the "
                         f"{params.memory_limit / 2**20:.0f} MiB limit; lower the resolution, slices or density")
+    return base, params
 
+
+def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFAULT_VERTEX_LIMIT, progress=None, defer=False):
+    """Give ``surface`` a coat (or update the one it has). Raises PeltError before changing anything.
+    ``defer``: write the settings now and build in steps on the live timer (Add Fur clicked in the UI)."""
+    base, params = plan(surface, preset=preset, overrides=overrides, vertex_limit=vertex_limit)
+    overrides = dict(overrides or {})
     fur = coat_of(surface)
     made = fur is None
     if made:
@@ -649,7 +830,11 @@ def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFA
                     setattr(s, key, overrides[key])
             s.uv_map = overrides.get("uv_map") or (surface.data.uv_layers.active.name if surface.data.uv_layers.active else "")
             s.uv_scale = uv_scale(surface, s.uv_map, s.tile_size)
-        build(context, fur, progress)
+        if defer:
+            from . import live
+            live.request(fur, delay=0.0)
+        else:
+            build(context, fur, progress)
     except Exception:
         if made:
             remove(fur)
@@ -673,18 +858,75 @@ def _take_preset(s, base, params, overrides):
     s.root_color = params.root_color
     s.tip_color = params.tip_color
     s.comb_angle = math.radians(params.azimuth.mean_hint(furgen.SPECS["azimuth"]))
+    SP.write(s, params, s.id_data.name)
+    s.color_variation = params.color_variation
+    s.strand_settings = True
 
 
-def apply_preset(context, fur):
-    """The coat's Preset changed: take that preset's strands, textures and look, and rebuild."""
+def adopt_strands(fur):
+    """A coat from before the per-strand settings: write them from the parameters it stored (no rebake:
+    they describe the very textures it has)."""
     from .. import furgen
     s = fur.pelt
-    params = furgen.PRESETS[s.preset]
+    base = furgen.FurParams.from_json(json.loads(s.params_json)) if s.params_json else furgen.PRESETS[s.preset]
+    with quiet(fur):
+        SP.write(s, base, fur.name)
+        s.color_variation = base.color_variation
+        s.strand_settings = True
+
+
+def strands_changed(fur, name=None):
+    """A strand or texture setting changed: the coat rebakes by itself once the setting rests
+    (debounced, in steps: addon/live.py). The azimuth's mean is the comb: it turns the coat at once."""
+    from . import live
+    from .. import furgen
+    s = fur.pelt
+    if name == "azimuth":
+        try:
+            mean = SP.to_param(s.azimuth, "azimuth").mean_hint(furgen.SPECS["azimuth"])
+        except ValueError:
+            mean = None   # reported by the rebake
+        if mean is not None and abs(math.radians(mean) - s.comb_angle) > 1e-6:
+            with quiet(fur):
+                s.comb_angle = math.radians(mean)
+            sync_geometry(fur)
+    live.request(fur)
+
+
+def tile_changed(fur):
+    """Tile Size: texels keep their size on the surface (a new UV scale) and the textures rebake."""
+    s = fur.pelt
+    if s.surface is not None:
+        with quiet(fur):
+            s.uv_scale = uv_scale(s.surface, s.uv_map, s.tile_size)
+    sync_geometry(fur)
+    strands_changed(fur)
+
+
+def apply_preset(context, fur, params=None, look=None, label="", defer=False):
+    """Give the coat a preset's strands, textures and look, and rebuild: the coat's Preset (``params``
+    None) or a user preset's validated ``params`` and ``look``. Checked before anything changes.
+    ``defer``: the rebuild runs in steps on the live timer (the settings change at once)."""
+    from .. import furgen
+    s = fur.pelt
+    params = params or furgen.PRESETS[s.preset]
+    need = furgen.estimate_bytes(params)
+    if need > params.memory_limit:
+        raise PeltError(f"preset '{label or s.preset}' needs about {need / 2**20:.0f} MiB of textures, over the "
+                        f"{params.memory_limit / 2**20:.0f} MiB limit")
     with quiet(fur):
         _take_preset(s, params, params, {})
+        for key, value in (look or {}).items():
+            setattr(s, key, value)
+        s.preset_name = label
         if s.surface is not None:
             s.uv_scale = uv_scale(s.surface, s.uv_map, s.tile_size)
-    build(context, fur)
+    if defer:
+        from . import live
+        sync_geometry(fur)
+        live.request(fur, delay=0.0)
+    else:
+        build(context, fur)
 
 
 QUIET = "pelt_quiet"   # ID property: the coat's property callbacks wait
@@ -729,6 +971,7 @@ def remove(fur):
     for heir in others:   # what passed on takes the name of a coat that holds it
         _rename_for(heir, [x for x in owned(heir) if x in items and x.name.startswith(f"Pelt {name} ")
                            or x in items and x.name in (f"Pelt {name}", f"Pelt Lights {name}")])
+    _drop_motion_groups()
     if not all_coats():
         for group in (G.find_core(), M.find_shading()):
             if group is not None and group.users == 0:
@@ -767,7 +1010,7 @@ def bake_to_mesh(context, fur, export_ready=False):
     if export_ready:
         if fur.pelt.color_image is None or fur.pelt.fin_image is None or not fur.pelt.shell_images:
             bpy.data.meshes.remove(mesh)
-            raise PeltError(f"'{fur.name}' has no baked textures to export; use Rebuild Fur first")
+            raise PeltError(f"'{fur.name}' has no baked textures to export; use Bake Textures first")
         stats = GLTF.make_export_ready(fur, mesh, _baked_slices(fur))
         bpy.data.meshes.remove(mesh)
         mesh = stats["mesh"]
@@ -780,6 +1023,12 @@ def bake_to_mesh(context, fur, export_ready=False):
         fur.driver_remove(G.input_path(modifier, name))
     wrapper = fur.pelt.wrapper
     fur.modifiers.remove(modifier)
+    motion = fur.modifiers.get(MO.MODIFIER)   # its displacement is in the baked mesh already
+    if motion is not None:
+        fur.modifiers.remove(motion)
+        _drop_motion_groups()
+    if A.VERTEX in mesh.attributes:
+        mesh.attributes.remove(mesh.attributes[A.VERTEX])
     _swap_mesh(fur, mesh)
     if A.UV in mesh.uv_layers:   # the UV map exporters (glTF) take
         mesh.uv_layers.active = mesh.uv_layers[A.UV]

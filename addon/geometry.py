@@ -16,7 +16,7 @@ from ..shaders import attributes as A
 from ..shaders.nodetree import Tree, interface
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 15  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 16  # bump when the tree changes: files made by older versions get rebuilt
 CORE_TAG = "pelt_core_version"   # the ID property that marks the core group (its name is for people)
 
 STABLE_OFF, STABLE_RENDERS, STABLE_ALWAYS = 0, 1, 2
@@ -51,6 +51,7 @@ INPUTS = [
     ("Lean", "NodeSocketFloat", 0.0, {"min_value": 0.0, "description": "Sideways reach per unit of height of the hairs' mean lean (tan of the mean tilt)"}),
     ("Comb Angle", "NodeSocketFloat", 0.0, {"subtype": "ANGLE", "description": "Hair direction in UV space where no comb map is painted (0 = +U)"}),
     ("Comb Map", "NodeSocketString", A.COMB, {"description": "Colour attribute (face corners) painting the hair direction in UV space"}),
+    ("Motion", "NodeSocketBool", False, {"description": "Keep each vertex's surface vertex index for the motion modifier (set by Pelt)"}),
 ]
 
 
@@ -255,6 +256,9 @@ def _build_core(t: Tree):
     surface = t.node("GeometryNodeObjectInfo", transform_space="RELATIVE")
     t.link(I["Surface"], surface.inputs["Object"])
     geo = surface.outputs["Geometry"]
+    # which surface vertex each coat vertex grows from: the motion modifier's state is kept per surface
+    # vertex (dropped at the outputs unless Motion is on, so a still coat carries nothing extra)
+    geo = _store(t, geo, A.VERTEX, t.node("GeometryNodeInputIndex").outputs[0], "INT", "POINT")
 
     # Only faces carry fur: drop loose edges and loose vertices (and everything that is not a mesh).
     edge_faces = t.node("GeometryNodeInputMeshEdgeNeighbors").outputs["Face Count"]
@@ -380,8 +384,8 @@ def _build_core(t: Tree):
     fins = _store(t, fins, A.UV, fuv.outputs[0], "FLOAT2", "CORNER")
     fins = _remove(t, fins, ("pelt_base_pos", "pelt_fin"))
 
-    t.link(skin, go.inputs["Skin"])
-    t.link(fins, go.inputs["Fins"])
+    t.link(_switch(t, "GEOMETRY", I["Motion"], _remove(t, skin, (A.VERTEX,)), skin), go.inputs["Skin"])
+    t.link(_switch(t, "GEOMETRY", I["Motion"], _remove(t, fins, (A.VERTEX,)), fins), go.inputs["Fins"])
     t.link(count, go.inputs["Count"])
     t.link(drawn, go.inputs["Drawn"])
     t.link(need, go.inputs["Need"])

@@ -30,8 +30,9 @@ def pelt_depsgraph_changed(scene, depsgraph):
 
 @persistent
 def pelt_scan_stale_shots(*_args):
-    """Before a render or a save: re-measure the shots that changed since their scan."""
-    from . import fur
+    """Before a render or a save: finish pending rebakes, and re-measure the shots that changed since their scan."""
+    from . import fur, live
+    live.flush()
     scene = next((a for a in _args if isinstance(a, bpy.types.Scene)), None) or bpy.context.scene
     stale = [f for f in fur.coats(scene) if fur.shot_is_stale(scene, f)]
     if stale:
@@ -41,15 +42,28 @@ def pelt_scan_stale_shots(*_args):
 @persistent
 def pelt_file_loaded(*_args):
     """Coats saved before Fur Shadows existed cast with every shell (or not at all): keep that look,
-    named by the mode that gives it, instead of the default's proxy."""
-    from . import fur
+    named by the mode that gives it, instead of the default's proxy. Coats saved before the strand
+    settings take theirs from the parameters they stored."""
+    from . import fur, live
+    live.clear()
     for f in fur.all_coats():
         if not f.pelt.is_property_set("fur_shadows"):
             f.pelt.fur_shadows = "FULL" if f.visible_shadow else "NONE"
+        if not f.pelt.strand_settings:
+            fur.adopt_strands(f)
+
+
+@persistent
+def pelt_undone(*_args):
+    """Undo and redo restore a coat's settings but not its images' pixels: rebake those that differ."""
+    from . import fur
+    for f in fur.all_coats():
+        fur.restore_pixels(bpy.context, f)
 
 
 _HANDLERS = (("depsgraph_update_post", pelt_depsgraph_changed), ("render_init", pelt_scan_stale_shots),
-             ("save_pre", pelt_scan_stale_shots), ("load_post", pelt_file_loaded))
+             ("save_pre", pelt_scan_stale_shots), ("load_post", pelt_file_loaded),
+             ("undo_post", pelt_undone), ("redo_post", pelt_undone))
 
 
 def register_handlers():
@@ -60,6 +74,10 @@ def register_handlers():
 
 
 def unregister_handlers():
+    from . import live
+    live.clear()
+    if bpy.app.timers.is_registered(live._timer):
+        bpy.app.timers.unregister(live._timer)
     names = {fn.__name__ for _, fn in _HANDLERS}
     for kind, _fn in _HANDLERS:
         lst = getattr(bpy.app.handlers, kind)

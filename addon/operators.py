@@ -1,11 +1,16 @@
-"""Operators: add, rebuild, remove and bake fur; refresh lights, measure shots, convert to curves, export
-glTF. Expected problems are reported, never raised."""
+"""Operators: add, bake, remove fur; presets; grooming; refresh lights, measure shots, convert to curves,
+export glTF. Expected problems are reported, never raised."""
 
+import math
+import os
+
+import numpy as np
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
 from . import fur as F
+from . import presets as P
 from .props import FUR_SHADOWS, ROOT_PACKAGE, _presets
 
 
@@ -38,7 +43,7 @@ class _Progress:
 
 
 class PELT_OT_add_fur(bpy.types.Operator):
-    """Grow shell-and-fin fur on the active mesh (or update the coat it has)"""
+    """Grow shell-and-fin fur on every selected mesh (or update the coats they have)"""
 
     bl_idname = "pelt.add_fur"
     bl_label = "Add Fur"
@@ -61,7 +66,15 @@ class PELT_OT_add_fur(bpy.types.Operator):
     def poll(cls, context):
         return context.mode == "OBJECT"
 
+    def invoke(self, context, _event):
+        """Clicked in the UI: the coats appear at once and bake in steps on a timer, so Blender never
+        waits on the whole bake (a script's call, which runs execute, gets finished coats)."""
+        return self.run(context, defer=True)
+
     def execute(self, context):
+        return self.run(context, defer=False)
+
+    def run(self, context, defer):
         overrides = {"auto_shells": self.auto_shells, "fins": self.fins, "silhouette_fins": self.silhouette_fins,
                      "fur_shadows": self.fur_shadows, "camera_culling": self.camera_culling, "seed": self.seed}
         for key in ("shells", "max_shells", "height", "resolution", "density"):
@@ -70,17 +83,46 @@ class PELT_OT_add_fur(bpy.types.Operator):
                 overrides["max_height" if key == "height" else key] = value
         prefs = _prefs(context)
         limit = prefs.vertex_limit if prefs else F.DEFAULT_VERTEX_LIMIT
-        surface = context.active_object
-        if F.is_coat(surface):
-            surface = surface.pelt.surface
+        surfaces = _surfaces(context)
+        if not surfaces:
+            self.report({"ERROR"}, "Pelt: select a mesh object to grow fur on")
+            return {"CANCELLED"}
+        for surface in surfaces:   # every check first: one bad mesh changes nothing anywhere
+            try:
+                F.plan(surface, preset=self.preset, overrides=overrides, vertex_limit=limit)
+            except F.PeltError as e:
+                self.report({"ERROR"}, f"Pelt: {e}")
+                return {"CANCELLED"}
+        made = []
         try:
             with _Progress(context) as step:
-                fur = F.create(context, surface, preset=self.preset, overrides=overrides, vertex_limit=limit, progress=step)
-        except (F.PeltError, ValueError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
-        self.report({"INFO"}, f"Pelt: '{fur.name}' on '{surface.name}', textures {fur.pelt.texture_bytes / 2**20:.1f} MiB")
+                for i, surface in enumerate(surfaces):
+                    part = (lambda v, i=i: step((i + v) / len(surfaces)))
+                    made.append(F.create(context, surface, preset=self.preset, overrides=overrides, vertex_limit=limit,
+                                         progress=part, defer=defer))
+        except (F.PeltError, ValueError) as e:   # not expected after plan(): report what was done
+            self.report({"ERROR"}, f"Pelt: {e} (on '{surface.name}')")
+            return {"FINISHED"} if made else {"CANCELLED"}
+        names = ", ".join(f"'{f.name}'" for f in made)
+        if defer:
+            self.report({"INFO"}, f"Pelt: {names}: baking the textures in steps")
+        else:
+            self.report({"INFO"}, f"Pelt: {names}, textures {sum(f.pelt.texture_bytes for f in made) / 2**20:.1f} MiB")
         return {"FINISHED"}
+
+
+def _surfaces(context):
+    """The meshes Add Fur works on: every selected mesh (a selected coat stands for its surface), the
+    active object first; the active object alone if nothing is selected."""
+    picked = [context.active_object] if context.active_object is not None else []
+    picked += [o for o in context.selected_objects if o != context.active_object]
+    out = []
+    for obj in picked:
+        if F.is_coat(obj):
+            obj = obj.pelt.surface
+        if obj is not None and obj not in out and (obj.type == "MESH" or obj == context.active_object):
+            out.append(obj)
+    return out
 
 
 class _OnCoat:
@@ -93,20 +135,36 @@ class _OnCoat:
         return _coat(context) is not None
 
 
-class PELT_OT_rebuild(_OnCoat, bpy.types.Operator):
-    """Regenerate the active coat's textures and materials from its settings"""
+class PELT_OT_bake_textures(_OnCoat, bpy.types.Operator):
+    """Regenerate the active coat's textures, lookup texture and materials from its settings now
+    (strand settings also rebake by themselves once they rest)"""
 
-    bl_idname = "pelt.rebuild"
-    bl_label = "Rebuild Fur"
+    bl_idname = "pelt.bake_textures"
+    bl_label = "Bake Textures"
+
+    def invoke(self, context, _event):
+        """Clicked in the UI: the bake runs in steps on a timer (a script's call bakes at once)."""
+        from . import live
+        fur = _coat(context)
+        try:
+            F.params_of(fur.pelt)   # a bad setting is reported now, not on the timer
+        except ValueError as e:
+            self.report({"ERROR"}, f"Pelt: {e}")
+            return {"CANCELLED"}
+        live.request(fur, delay=0.0, force=True)
+        self.report({"INFO"}, f"Pelt: baking '{fur.name}' in steps")
+        return {"FINISHED"}
 
     def execute(self, context):
         fur = _coat(context)
         try:
             with _Progress(context) as step:
-                F.build(context, fur, step)
+                F.build(context, fur, step, force=True)
         except ValueError as e:
-            self.report({"ERROR"}, str(e))
+            self.report({"ERROR"}, f"Pelt: {e}")
             return {"CANCELLED"}
+        self.report({"INFO"}, f"Pelt: baked '{fur.name}', {fur.pelt.baked_slices} slices, "
+                              f"textures {fur.pelt.texture_bytes / 2**20:.1f} MiB")
         return {"FINISHED"}
 
 
@@ -117,8 +175,189 @@ class PELT_OT_remove_fur(_OnCoat, bpy.types.Operator):
     bl_label = "Remove Fur"
 
     def execute(self, context):
-        F.remove(_coat(context))
+        fur = _coat(context)
+        name = fur.name
+        F.remove(fur)
+        self.report({"INFO"}, f"Pelt: removed '{name}'")
         return {"FINISHED"}
+
+
+class PELT_OT_preset_apply(_OnCoat, bpy.types.Operator):
+    """Give the active coat a preset: its strands, textures and look"""
+
+    bl_idname = "pelt.preset_apply"
+    bl_label = "Apply Fur Preset"
+
+    name: StringProperty(name="Preset", description="One of FurGen's presets (bear, velvet, ...)", default="")
+    filepath: StringProperty(name="File", subtype="FILE_PATH", description="A user preset file (JSON)", default="")
+
+    def execute(self, context):
+        from .. import furgen
+        fur = _coat(context)
+        try:
+            if self.filepath:
+                label, params, look = P.read(self.filepath, fur.pelt)
+            elif self.name in furgen.PRESETS:
+                label, params, look = "", None, None
+                with F.quiet(fur):
+                    fur.pelt.preset = self.name
+            else:
+                raise ValueError(f"unknown preset '{self.name}'; have {', '.join(furgen.PRESETS)}")
+            F.apply_preset(context, fur, params, look, label, defer=True)
+        except ValueError as e:
+            self.report({"ERROR"}, f"Pelt: {e}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Pelt: '{fur.name}' now wears '{label or self.name}' (its textures bake in steps)")
+        return {"FINISHED"}
+
+
+class PELT_OT_preset_add(_OnCoat, bpy.types.Operator):
+    """Save the active coat's strands and look as a user preset (or remove the user preset it wears)"""
+
+    bl_idname = "pelt.preset_add"
+    bl_label = "Add Fur Preset"
+    bl_options = {"REGISTER"}   # files, not scene data: nothing to undo
+
+    name: StringProperty(name="Name", description="Name of the new preset", default="My Coat")
+    remove_active: BoolProperty(name="Remove", description="Remove the user preset the coat wears instead", default=False,
+                                options={"SKIP_SAVE"})
+
+    def invoke(self, context, event):
+        if self.remove_active:
+            return self.execute(context)
+        return context.window_manager.invoke_props_dialog(self)
+
+    def execute(self, context):
+        fur = _coat(context)
+        if self.remove_active:
+            label = fur.pelt.preset_name
+            path = next((p for name, p in P.user_presets() if name == label), None) if label else None
+            if path is None:
+                self.report({"ERROR"}, "Pelt: the coat wears no user preset to remove (FurGen's own stay)")
+                return {"CANCELLED"}
+            os.remove(path)
+            fur.pelt.preset_name = ""
+            self.report({"INFO"}, f"Pelt: removed preset '{label}'")
+            return {"FINISHED"}
+        try:
+            path = P.write(self.name, fur)
+        except (OSError, ValueError) as e:
+            self.report({"ERROR"}, f"Pelt: {e}")
+            return {"CANCELLED"}
+        fur.pelt.preset_name = bpy.path.display_name(os.path.basename(path), title_case=False)
+        self.report({"INFO"}, f"Pelt: saved preset '{self.name}' to {path}")
+        return {"FINISHED"}
+
+
+class PELT_OT_bake_motion(_OnCoat, bpy.types.Operator):
+    """Bake the coat's inertia into the saved .blend, so every frame renders alone (on a farm, without
+    Pelt) as it plays here; or free that bake"""
+
+    bl_idname = "pelt.bake_motion"
+    bl_label = "Bake Motion"
+
+    free: BoolProperty(name="Free", description="Delete the bake instead", default=False, options={"SKIP_SAVE"})
+
+    def execute(self, context):
+        fur = _coat(context)
+        try:
+            with _Progress(context):
+                frames = F.bake_motion(context, fur, free=self.free)
+        except ValueError as e:
+            self.report({"ERROR"}, f"Pelt: {e}")
+            return {"CANCELLED"}
+        if self.free:
+            self.report({"INFO"}, f"Pelt: freed the motion bake of '{fur.name}'")
+        else:
+            self.report({"INFO"}, f"Pelt: baked the motion of '{fur.name}', {frames} frames, packed into the file")
+        return {"FINISHED"}
+
+
+def _surface_of(context):
+    fur = _coat(context)
+    return fur, (fur.pelt.surface if fur is not None else None)
+
+
+def _enter(context, surface, mode):
+    """Make ``surface`` the active, selected object and switch to a paint mode."""
+    if context.mode != "OBJECT":
+        bpy.ops.object.mode_set(mode="OBJECT")
+    for o in context.selected_objects:
+        o.select_set(False)
+    context.view_layer.objects.active = surface
+    surface.select_set(True)
+    bpy.ops.object.mode_set(mode=mode)
+
+
+class PELT_OT_paint_comb(_OnCoat, bpy.types.Operator):
+    """Paint the hair direction: make the surface's comb map (a colour on face corners holding the
+    direction in UV space, started from the Comb Angle) and switch to Vertex Paint"""
+
+    bl_idname = "pelt.paint_comb"
+    bl_label = "Paint Comb"
+
+    @classmethod
+    def poll(cls, context):
+        fur, surface = _surface_of(context)
+        return surface is not None and surface.type == "MESH" and context.mode in ("OBJECT", "PAINT_VERTEX", "PAINT_WEIGHT")
+
+    def execute(self, context):
+        fur, surface = _surface_of(context)
+        s, me = fur.pelt, surface.data
+        made = me.color_attributes.get(s.comb_map) is None
+        if made:
+            attr = me.color_attributes.new(s.comb_map, "FLOAT_COLOR", "CORNER")
+            rgba = np.array([0.5 + 0.5 * math.cos(s.comb_angle), 0.5 + 0.5 * math.sin(s.comb_angle), 0.5, 1.0], np.float32)
+            attr.data.foreach_set("color", np.tile(rgba, len(me.loops)))
+        me.color_attributes.active_color = me.color_attributes[s.comb_map]
+        _enter(context, surface, "VERTEX_PAINT")
+        self.report({"INFO"}, f"Pelt: painting '{s.comb_map}' on '{surface.name}' (red = +U, green = +V, grey = no lean)"
+                              + (", made from the Comb Angle" if made else ""))
+        return {"FINISHED"}
+
+
+class _PaintWeights(_OnCoat):
+    setting = ""
+    group_name = ""
+
+    @classmethod
+    def poll(cls, context):
+        fur, surface = _surface_of(context)
+        return surface is not None and surface.type == "MESH" and context.mode in ("OBJECT", "PAINT_VERTEX", "PAINT_WEIGHT")
+
+    def execute(self, context):
+        fur, surface = _surface_of(context)
+        s = fur.pelt
+        name = getattr(s, self.setting) or self.group_name
+        group = surface.vertex_groups.get(name)
+        made = group is None
+        if made:   # everywhere 1: nothing changes until painted
+            group = surface.vertex_groups.new(name=name)
+            group.add(range(len(surface.data.vertices)), 1.0, "REPLACE")
+        if getattr(s, self.setting) != name:
+            setattr(s, self.setting, name)
+        surface.vertex_groups.active_index = group.index
+        _enter(context, surface, "WEIGHT_PAINT")
+        self.report({"INFO"}, f"Pelt: painting vertex group '{name}' on '{surface.name}'" + (" (made, all 1)" if made else ""))
+        return {"FINISHED"}
+
+
+class PELT_OT_paint_length(_PaintWeights, bpy.types.Operator):
+    """Paint the fur's length: make the surface's length vertex group (all 1) and switch to Weight Paint"""
+
+    bl_idname = "pelt.paint_length"
+    bl_label = "Paint Length"
+    setting = "length_map"
+    group_name = "Pelt Length"
+
+
+class PELT_OT_paint_density(_PaintWeights, bpy.types.Operator):
+    """Paint where fur grows: make the surface's density vertex group (all 1) and switch to Weight Paint"""
+
+    bl_idname = "pelt.paint_density"
+    bl_label = "Paint Density"
+    setting = "density_mask"
+    group_name = "Pelt Density"
 
 
 class PELT_OT_bake_to_mesh(_OnCoat, bpy.types.Operator):
@@ -232,5 +471,6 @@ def menu_export(self, context):
     self.layout.operator(PELT_OT_export_gltf.bl_idname, text="Pelt Fur (.glb)")
 
 
-CLASSES = (PELT_OT_add_fur, PELT_OT_rebuild, PELT_OT_remove_fur, PELT_OT_bake_to_mesh, PELT_OT_refresh_lights,
+CLASSES = (PELT_OT_add_fur, PELT_OT_bake_textures, PELT_OT_remove_fur, PELT_OT_preset_apply, PELT_OT_preset_add,
+           PELT_OT_paint_comb, PELT_OT_paint_length, PELT_OT_paint_density, PELT_OT_bake_motion, PELT_OT_bake_to_mesh, PELT_OT_refresh_lights,
            PELT_OT_update_shot, PELT_OT_convert_to_curves, PELT_OT_export_gltf)

@@ -1,65 +1,179 @@
-"""The Pelt panel in the Object properties."""
+"""The Pelt panels: in the Object properties and as a 3D-viewport sidebar tab, the same coat controls
+in collapsible sub-panels (Coat, Strands, Look, Motion), with the preset menu at the top."""
 
 import bpy
 
 from . import fur as F
+from . import presets as P
+from . import strand_props as SP
 
 
-class PELT_PT_fur(bpy.types.Panel):
-    bl_label = "Pelt Fur"
-    bl_space_type = "PROPERTIES"
-    bl_region_type = "WINDOW"
-    bl_context = "object"
+def _coat(context):
+    obj = context.active_object
+    if obj is None:
+        return None
+    return obj if F.is_coat(obj) else F.coat_of(obj)
+
+
+class PELT_MT_presets(bpy.types.Menu):
+    """FurGen's presets, then the user's (JSON files in the extension's user folder)"""
+
+    bl_label = "Fur Presets"
+
+    def draw(self, context):
+        from .. import furgen
+        layout = self.layout
+        for name in furgen.PRESETS:
+            op = layout.operator("pelt.preset_apply", text=name.title())
+            op.name, op.filepath = name, ""
+        users = P.user_presets()
+        if users:
+            layout.separator()
+        for label, path in users:
+            op = layout.operator("pelt.preset_apply", text=label)
+            op.name, op.filepath = "", path
+
+
+class _Pelt:
+    """Shared by both editors' panels: shown for a mesh, drawing the coat it wears or is."""
 
     @classmethod
     def poll(cls, context):
-        return context.active_object is not None and context.active_object.type == "MESH"
+        obj = context.active_object
+        return obj is not None and obj.type == "MESH"
+
+
+class _Sub(_Pelt):
+    @classmethod
+    def poll(cls, context):
+        return _coat(context) is not None
 
     def draw(self, context):
         layout = self.layout
-        obj = context.active_object
-        coat = obj if F.is_coat(obj) else F.coat_of(obj)
-        if coat is None:
-            layout.operator("pelt.add_fur", icon="OUTLINER_OB_CURVES")
-            return
-        s = coat.pelt
-        col = layout.column()
-        col.prop(s, "preset")
-        col.prop(s, "height")
-        col.prop(s, "auto_shells")
-        if s.auto_shells:
-            row = col.row(align=True)
-            row.prop(s, "min_shells")
-            row.prop(s, "max_shells")
-            col.prop(s, "pixels_per_shell")
-            col.prop(s, "stable_mode")
-        else:
-            row = col.row(align=True)
-            row.prop(s, "viewport_shells")
-            row.prop(s, "render_shells")
-        col.prop(s, "fins")
-        col.prop(s, "silhouette_fins")
-        col.prop(s, "fur_shadows")
-        col.prop(s, "camera_culling")
-        if s.camera_culling:
-            col.prop(s, "cull_margin")
-        if s.surface is not None:   # masks name the surface's vertex groups (or any attribute)
-            col.prop_search(s, "density_mask", s.surface, "vertex_groups")
-            col.prop_search(s, "length_map", s.surface, "vertex_groups")
-        col.prop(s, "comb_angle")
-        box = layout.box()
-        for key in ("root_color", "tip_color", "self_shadow", "sheen_strength", "shininess", "shell_fade_angle", "fin_fade_angle"):
-            box.prop(s, key)
-        box = layout.box()
-        for key in ("slices", "resolution", "density", "seed", "texture_lod"):
-            box.prop(s, key)
-        box.label(text=f"Textures: {s.texture_bytes / 2**20:.1f} MiB")
-        row = layout.row()
-        row.operator("pelt.rebuild", icon="FILE_REFRESH")
-        row.operator("pelt.bake_to_mesh")
-        row.operator("pelt.bake_to_mesh", text="Bake for glTF").export_ready = True
-        layout.operator("pelt.convert_to_curves", icon="CURVES")
-        row.operator("pelt.remove_fur", icon="X")
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        self.draw_coat(layout, _coat(context))
 
 
-CLASSES = (PELT_PT_fur,)
+def _draw_main(layout, context):
+    coat = _coat(context)
+    if coat is None:
+        layout.operator("pelt.add_fur", icon="OUTLINER_OB_CURVES")
+        return
+    s = coat.pelt
+    row = layout.row(align=True)
+    row.menu("PELT_MT_presets", text=s.preset_name or s.preset.title())
+    row.operator("pelt.preset_add", text="", icon="ADD")
+    row.operator("pelt.preset_add", text="", icon="REMOVE").remove_active = True
+    if s.bake_error:
+        layout.label(text=s.bake_error, icon="ERROR")
+    col = layout.column(align=True)
+    col.operator("pelt.bake_textures", icon="FILE_REFRESH")
+    row = col.row(align=True)
+    row.operator("pelt.bake_to_mesh")
+    row.operator("pelt.bake_to_mesh", text="For glTF").export_ready = True
+    col.operator("pelt.convert_to_curves", icon="CURVES")
+    col.operator("pelt.remove_fur", icon="X")
+
+
+def _draw_coat(layout, coat):
+    s = coat.pelt
+    col = layout.column()
+    col.prop(s, "height")
+    col.prop(s, "auto_shells", text="Auto Shells")
+    if s.auto_shells:
+        sub = col.column(align=True)
+        sub.prop(s, "min_shells", text="Shells Min")
+        sub.prop(s, "max_shells", text="Max")
+        col.prop(s, "pixels_per_shell")
+        col.prop(s, "stable_mode")
+    else:
+        sub = col.column(align=True)
+        sub.prop(s, "viewport_shells", text="Shells Viewport")
+        sub.prop(s, "render_shells", text="Render")
+    col.separator()
+    col.prop(s, "fins")
+    sub = col.column()
+    sub.active = s.fins
+    sub.prop(s, "silhouette_fins", text="Silhouette Only")
+    col.prop(s, "fur_shadows")
+    col.prop(s, "camera_culling")
+    if s.camera_culling:
+        col.prop(s, "cull_margin")
+    col.separator()
+    if s.surface is not None:   # masks name the surface's vertex groups (or any attribute)
+        for key, op in (("density_mask", "pelt.paint_density"), ("length_map", "pelt.paint_length")):
+            row = col.row(align=True)
+            row.prop_search(s, key, s.surface, "vertex_groups")
+            row.operator(op, text="", icon="BRUSH_DATA")
+    row = col.row(align=True)
+    row.prop(s, "comb_angle")
+    row.operator("pelt.paint_comb", text="", icon="BRUSH_DATA")
+    col.prop(s, "tile_size")
+
+
+def _draw_strands(layout, coat):
+    s = coat.pelt
+    col = layout.column()
+    for key in ("density", "resolution", "slices", "seed", "texture_lod", "color_variation"):
+        col.prop(s, key)
+    col.label(text=f"Textures: {s.texture_bytes / 2**20:.1f} MiB")
+    for name in SP.NAMES:
+        box = layout.box()
+        SP.draw(box, getattr(s, name), name)
+
+
+def _draw_look(layout, coat):
+    s = coat.pelt
+    col = layout.column()
+    for key in ("root_color", "tip_color", "self_shadow", "sheen_strength", "sheen_shadowing", "shininess",
+                "shell_fade_angle", "fin_fade_angle"):
+        col.prop(s, key)
+
+
+def _draw_motion(layout, coat):
+    s = coat.pelt
+    col = layout.column()
+    col.prop(s, "motion_droop")
+    sub = col.column()
+    sub.active = s.motion_droop > 0
+    sub.prop(s, "motion_gravity")
+    col.prop(s, "motion_wind")
+    sub = col.column()
+    sub.active = s.motion_wind > 0
+    for key in ("motion_wind_direction", "motion_gust_size", "motion_gust_speed"):
+        sub.prop(s, key)
+    col.prop(s, "motion_inertia")
+    sub = col.column()
+    sub.active = s.motion_inertia > 0
+    sub.prop(s, "motion_spring")
+    sub.prop(s, "motion_damping")
+    col.prop(s, "motion_stiffness")
+    if s.motion_inertia > 0:
+        row = col.row(align=True)
+        row.operator("pelt.bake_motion", icon="PHYSICS")
+        row.operator("pelt.bake_motion", text="Free", icon="TRASH").free = True
+        if not s.motion_baked:
+            col.label(text="Not baked: a farm rendering frames alone", icon="ERROR")
+            col.label(text="shows no inertia. Bake Motion first.")
+
+
+def _classes(space, region, prefix, **where):
+    """The main panel and its sub-panels for one editor."""
+    main_id = f"PELT_PT_{prefix}fur"
+    main = type(main_id, (_Pelt, bpy.types.Panel), {
+        "bl_label": "Pelt Fur", "bl_space_type": space, "bl_region_type": region, **where,
+        "draw": lambda self, context: _draw_main(self.layout, context)})
+    subs = []
+    for name, label, draw, options in (("coat", "Coat", _draw_coat, set()), ("strands", "Strands", _draw_strands, {"DEFAULT_CLOSED"}),
+                                       ("look", "Look", _draw_look, {"DEFAULT_CLOSED"}),
+                                       ("motion", "Motion", _draw_motion, {"DEFAULT_CLOSED"})):
+        subs.append(type(f"PELT_PT_{prefix}{name}", (_Sub, bpy.types.Panel), {
+            "bl_label": label, "bl_space_type": space, "bl_region_type": region, "bl_parent_id": main_id, **where,
+            "bl_options": options, "draw_coat": staticmethod(draw)}))
+    return (main, *subs)
+
+
+CLASSES = (PELT_MT_presets,
+           *_classes("PROPERTIES", "WINDOW", "", bl_context="object"),
+           *_classes("VIEW_3D", "UI", "view3d_", bl_category="Pelt"))

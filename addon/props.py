@@ -11,6 +11,8 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
                        IntProperty, PointerProperty, StringProperty)
 
+from . import strand_props
+
 ROOT_PACKAGE = __package__.rpartition(".")[0]
 
 
@@ -40,7 +42,28 @@ def _shot(self, context):
 def _preset(self, context):
     from . import fur
     if fur.listening(self.id_data):
-        fur.apply_preset(context, self.id_data)
+        try:
+            fur.apply_preset(context, self.id_data, defer=True)
+        except ValueError as e:
+            self.bake_error = str(e)
+
+
+def _textures(self, _context):
+    from . import fur
+    if fur.listening(self.id_data):
+        fur.strands_changed(self.id_data)
+
+
+def _tile(self, _context):
+    from . import fur
+    if fur.listening(self.id_data):
+        fur.tile_changed(self.id_data)
+
+
+def _motion(self, _context):
+    from . import fur
+    if fur.listening(self.id_data):
+        fur.sync_motion(self.id_data)
 
 
 def _shadows(self, _context):
@@ -90,16 +113,25 @@ class PELT_PG_fur(bpy.types.PropertyGroup):
     preset: EnumProperty(name="Preset", items=_presets, update=_preset,
                          description="Coat the textures start from: choosing one rebuilds the coat with its strands, height and look")
     params_json: StringProperty(name="FurGen Parameters", options={"HIDDEN"})
-    seed: IntProperty(name="Seed", default=0, min=0, description="Random seed of the strands")
-    # texture (rebake) settings
-    slices: IntProperty(name="Texture Slices", default=32, min=1, max=256,
+    preset_name: StringProperty(name="Preset Name", default="", options={"HIDDEN"},
+                                description="The user preset the coat was last given (empty: its Preset)")
+    seed: IntProperty(name="Seed", default=0, min=0, update=_textures, description="Random seed of the strands (rebakes the textures)")
+    # texture settings: a change rebakes the textures by itself, debounced (addon/live.py)
+    slices: IntProperty(name="Texture Slices", default=32, min=1, max=256, update=_textures,
                         description="Slices baked into the shell textures: the most shells the coat can draw (count)")
-    resolution: EnumProperty(name="Resolution", items=_RES, default="512", description="Texels a tile")
-    density: FloatProperty(name="Density", default=96000.0, min=0.0, soft_max=1e6, description="Hairs per unit area (per square surface unit)")
-    tile_size: FloatProperty(name="Tile Size", default=0.25, min=1e-6, subtype="DISTANCE", update=_geometry,
-                             description="Side of one texture tile on the surface (surface units)")
-    texture_lod: IntProperty(name="Texture Level of Detail", default=0, min=0, max=8,
+    resolution: EnumProperty(name="Resolution", items=_RES, default="512", update=_textures, description="Texels a tile")
+    density: FloatProperty(name="Density", default=96000.0, min=0.0, max=1e12, soft_max=1e6, update=_textures,
+                           description="Hairs per unit area (per square surface unit)")
+    tile_size: FloatProperty(name="Tile Size", default=0.25, min=1e-6, max=1e6, soft_max=2.0, subtype="DISTANCE", update=_tile,
+                             description="Side of one texture tile on the surface (surface units; rebakes the textures)")
+    texture_lod: IntProperty(name="Texture Level of Detail", default=0, min=0, max=8, update=_textures,
                              description="Bake this mip level instead of full resolution (0 = full; each level halves the side)")
+    color_variation: FloatProperty(name="Color Variation", default=0.3, min=0.0, max=1.0, subtype="FACTOR", update=_textures,
+                                   description="How much a strand's shade value darkens it (fraction; rebakes the textures)")
+    strand_settings: BoolProperty(default=False, options={"HIDDEN"},
+                                  description="The per-strand settings hold the coat's strands (files from before them: params_json)")
+    bake_error: StringProperty(name="Bake Error", default="", options={"HIDDEN"},
+                               description="Why the last automatic rebake was refused (the textures are as they were)")
     texture_bytes: IntProperty(name="Texture Bytes", default=0, options={"HIDDEN"})
     # live geometry
     height: FloatProperty(name="Height", default=0.08, min=0.0, soft_max=1.0, subtype="DISTANCE", update=_shot,
@@ -141,7 +173,8 @@ class PELT_PG_fur(bpy.types.PropertyGroup):
                                  description="Vertex group or attribute: no fur where it is zero")
     length_map: StringProperty(name="Length Map", default="", update=_shot,
                                description="Vertex group or attribute scaling the height: no fur where it is zero")
-    uv_map: StringProperty(name="UV Map", default="UVMap", update=_geometry)
+    uv_map: StringProperty(name="UV Map", default="UVMap", update=_geometry,
+                           description="The surface's UV map the tiles follow (the active one when the coat was made)")
     uv_scale: FloatProperty(name="UV Scale", default=4.0, min=0.0, update=_geometry, description="Tiles per UV unit")
     comb_angle: FloatProperty(name="Comb Angle", default=0.0, subtype="ANGLE", update=_geometry,
                               description="Hair direction in UV space where no comb map is painted (0 = towards +U)")
@@ -149,6 +182,29 @@ class PELT_PG_fur(bpy.types.PropertyGroup):
                              description="Colour attribute on the surface's face corners painting the hair direction in UV space")
     lean: FloatProperty(name="Lean", default=0.0, min=0.0, options={"HIDDEN"},
                         description="The strands' mean sideways reach per unit of height (from the bake)")
+    # motion (addon/motion.py): every amount 0 = no motion modifier at all
+    motion_droop: FloatProperty(name="Droop", default=0.0, min=0.0, max=1.0, subtype="FACTOR", update=_motion,
+                                description="How far tips sag along the skin towards Gravity (fraction of the fur height; 0 = off)")
+    motion_stiffness: FloatProperty(name="Stiffness", default=0.0, min=0.0, max=1.0, subtype="FACTOR", update=_motion,
+                                    description="Where strands bend under droop, wind and inertia: 0 evenly along their length, 1 near the tip")
+    motion_gravity: FloatVectorProperty(name="Gravity", size=3, default=(0.0, 0.0, -1.0), subtype="XYZ", update=_motion,
+                                        description="Direction the fur droops towards (world space)")
+    motion_wind: FloatProperty(name="Wind", default=0.0, min=0.0, max=1.0, subtype="FACTOR", update=_motion,
+                               description="How far an average gust moves the tips (fraction of the fur height; 0 = off)")
+    motion_wind_direction: FloatVectorProperty(name="Wind Direction", size=3, default=(1.0, 0.0, 0.0), subtype="XYZ", update=_motion,
+                                               description="Where the wind blows (world space)")
+    motion_gust_size: FloatProperty(name="Gust Size", default=1.0, min=1e-4, soft_max=10.0, subtype="DISTANCE", update=_motion,
+                                    description="Size of a gust (world units): patches this far apart move differently")
+    motion_gust_speed: FloatProperty(name="Gust Speed", default=1.0, min=0.0, max=100.0, update=_motion,
+                                     description="How fast the gusts change (noise cycles per second)")
+    motion_inertia: FloatProperty(name="Inertia", default=0.0, min=0.0, max=1.0, subtype="FACTOR", update=_motion,
+                                  description="How much the tips lag behind the surface's motion and spring back (0 = off)")
+    motion_spring: FloatProperty(name="Spring", default=2.0, min=0.0, max=50.0, soft_max=10.0, update=_motion,
+                                 description="Natural frequency of the tips' spring (Hz): higher springs back faster")
+    motion_damping: FloatProperty(name="Damping", default=0.3, min=0.0, max=10.0, soft_max=2.0, update=_motion,
+                                  description="Damping ratio of the tips' spring (1 = critical: no overshoot)")
+    motion_baked: BoolProperty(name="Motion Baked", default=False, options={"HIDDEN"},
+                               description="The inertia simulation is baked into the file (set by Bake Motion)")
     # live material
     root_color: FloatVectorProperty(name="Root Color", subtype="COLOR", size=3, min=0, max=1, default=(0.06, 0.035, 0.02), update=_materials,
                                     description="Hair colour at the root (linear RGB)")
@@ -180,6 +236,10 @@ class PELT_PG_fur(bpy.types.PropertyGroup):
     slice_depths: StringProperty(options={"HIDDEN"}, description="Mean optical depth of each baked slice (JSON)")
     texture_key: StringProperty(options={"HIDDEN"})
     lut_key: StringProperty(options={"HIDDEN"})
+    material_key: StringProperty(options={"HIDDEN"})
+
+
+PELT_PG_fur.__annotations__.update(strand_props.annotations())   # before registration: Blender reads them then
 
 
 class PELT_AP_preferences(bpy.types.AddonPreferences):
@@ -191,7 +251,7 @@ class PELT_AP_preferences(bpy.types.AddonPreferences):
         self.layout.prop(self, "vertex_limit")
 
 
-CLASSES = (PELT_PG_image_ref, PELT_PG_material_ref, PELT_PG_fur, PELT_AP_preferences)
+CLASSES = (PELT_PG_image_ref, PELT_PG_material_ref, *strand_props.CLASSES, PELT_PG_fur, PELT_AP_preferences)
 
 
 def register_properties():

@@ -26,6 +26,7 @@ class ParamSpec:
     per_strand: bool = False  # may be fixed, random or texture-sampled
     integer: bool = False
     color: bool = False
+    soft_high: float | None = None   # where a slider stops (the add-on's soft_max); typing may go to ``high``
 
 
 SPECS: dict[str, ParamSpec] = {s.name: s for s in (
@@ -34,13 +35,13 @@ SPECS: dict[str, ParamSpec] = {s.name: s for s in (
     ParamSpec("max_height", "surface units", 0.0, 1e4, 0.08, "Height of the top shell above the skin"),
     ParamSpec("tile_size", "surface units", 1e-6, 1e6, 0.25, "Side of the square texture tile on the surface"),
     ParamSpec("density", "hairs per unit area", 0.0, 1e12, 96000.0, "Hairs per unit area of surface"),
-    ParamSpec("thickness_base", "surface units", 0.0, 1e6, 0.0012, "Hair diameter at the root", per_strand=True),
-    ParamSpec("thickness_tip", "surface units", 0.0, 1e6, 0.0003, "Hair diameter at the tip", per_strand=True),
+    ParamSpec("thickness_base", "surface units", 0.0, 1e6, 0.0012, "Hair diameter at the root", per_strand=True, soft_high=0.01),
+    ParamSpec("thickness_tip", "surface units", 0.0, 1e6, 0.0003, "Hair diameter at the tip", per_strand=True, soft_high=0.01),
     ParamSpec("length", "fraction of max_height", 0.0, 1.0, 1.0, "Hair length", per_strand=True),
     ParamSpec("tilt", "degrees", 0.0, 90.0, 0.0, "Angle of growth from the surface normal", per_strand=True),
     ParamSpec("azimuth", "degrees", -360.0, 360.0, 0.0, "Direction of the tilt in UV space (0 = +U, 90 = +V): the mean combs the coat, the rest spreads each hair", per_strand=True),
-    ParamSpec("curl_radius", "surface units", 0.0, 1e6, 0.0, "Radius of the helix a curly hair winds around", per_strand=True),
-    ParamSpec("curl_turns", "turns", 0.0, 1000.0, 0.0, "Helix turns from root to tip", per_strand=True),
+    ParamSpec("curl_radius", "surface units", 0.0, 1e6, 0.0, "Radius of the helix a curly hair winds around", per_strand=True, soft_high=0.05),
+    ParamSpec("curl_turns", "turns", 0.0, 1000.0, 0.0, "Helix turns from root to tip", per_strand=True, soft_high=20.0),
     ParamSpec("shade", "fraction", 0.0, 1.0, 0.5, "Per-hair colour variation value", per_strand=True),
     ParamSpec("color_variation", "fraction", 0.0, 1.0, 0.3, "How much the shade value darkens a hair"),
     ParamSpec("root_color", "linear RGB", 0.0, 1.0, (0.09, 0.05, 0.03), "Colour at the root", color=True),

@@ -10,7 +10,7 @@ import numpy as np
 from .params import SPECS, FurParams
 from .strands import Strands, _take, place_strands
 
-__all__ = ["FurTextures", "generate", "estimate_bytes", "shell_heights", "fin_height_texels"]
+__all__ = ["FurTextures", "generate", "generate_steps", "estimate_bytes", "shell_heights", "fin_height_texels"]
 
 # Elements of footprint work per block: bounds the working memory (about 80 bytes an element).
 _BLOCK = 1 << 20
@@ -189,6 +189,20 @@ def _resolve(cov, wm, wmt, params: FurParams, fallback_t, out):
 
 
 def _rasterise_shells(strands: Strands, params: FurParams):
+    return _drain(_shell_steps(strands, params))
+
+
+def _drain(steps):
+    """Run a generator of progress steps to its end; its return value."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as done:
+            return done.value
+
+
+def _shell_steps(strands: Strands, params: FurParams):
+    """The shell slices and colour map, a chunk of slices a step (yields the fraction done)."""
     res = params.resolution
     scale = res / params.tile_size
     heights = shell_heights(params)
@@ -234,6 +248,7 @@ def _rasterise_shells(strands: Strands, params: FurParams):
         union *= np.prod(1.0 - np.minimum(cov, 1.0), axis=0)
         bright_sum += wm.sum(axis=0)
         cov_sum += cov.sum(axis=0)
+        yield k1 / params.shells
     has = cov_sum > 0
     mean_bright = bright_sum.sum() / cov_sum.sum() if has.any() else 1.0 - 0.5 * params.color_variation
     b = np.where(has, bright_sum / np.where(has, cov_sum, 1.0), mean_bright)
@@ -306,11 +321,26 @@ def generate(params: FurParams, rng=None) -> FurTextures:
     ValueError
         If the output would exceed ``params.memory_limit`` (checked before anything is allocated).
     """
+    return _drain(generate_steps(params, rng))
+
+
+def generate_steps(params: FurParams, rng=None):
+    """:func:`generate` in steps, for callers that must not block for long (the add-on's live rebake):
+    a generator yielding the fraction done after placing the strands, after each chunk of slices and
+    after the fin, and returning the FurTextures (the very same arrays as :func:`generate`'s)."""
     from .lut import anisotropic_lut
 
     _check_memory(params)
     strands = place_strands(params, rng)
-    shells, color = _rasterise_shells(strands, params)
+    yield 0.1
+    shells = _shell_steps(strands, params)
+    while True:
+        try:
+            yield 0.1 + 0.75 * next(shells)
+        except StopIteration as done:
+            shells, color = done.value
+            break
     fin = _rasterise_fin(strands, params)
+    yield 0.95
     lut = anisotropic_lut(size=params.lut_size, shininess=params.shininess)
     return FurTextures(shells=shells, fin=fin, color=color, lut=lut, strands=strands, params=params)

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 __all__ = ["draw_order", "shell_weights", "shell_fills", "needed_shells", "slice_of_height", "stable_count",
-           "slice_depths"]
+           "slice_depths", "slice_depths_8bit"]
 
 
 def _check_slices(slices) -> int:
@@ -102,6 +102,19 @@ def slice_depths(coverage: np.ndarray) -> np.ndarray:
     coverage (slices, H, W) in [0, 1]. Transmittance is floored at 1e-4, as the shader floors it."""
     a = np.asarray(coverage, dtype=np.float64)
     return -np.log(np.maximum(1.0 - a, 1e-4)).reshape(len(a), -1).mean(axis=1)
+
+
+def slice_depths_8bit(codes: np.ndarray) -> np.ndarray:
+    """:func:`slice_depths` of coverage stored as 8-bit codes (slices, H, W) uint8, coverage = code / 255:
+    a histogram per slice against the 256 possible depths, so no logarithm runs per texel."""
+    c = np.asarray(codes)
+    if c.dtype != np.uint8:
+        raise ValueError(f"codes must be uint8, got {c.dtype}")
+    n = len(c)
+    flat = c.reshape(n, -1)
+    counts = np.bincount((np.arange(n, dtype=np.int64)[:, None] * 256 + flat).ravel(), minlength=n * 256)
+    depth = -np.log(np.maximum(1.0 - np.arange(256) / 255.0, 1e-4))
+    return counts.reshape(n, 256) @ depth / max(flat.shape[1], 1)
 
 
 def shell_fills(count, drawn: int, slices: int, depths) -> np.ndarray:

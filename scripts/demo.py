@@ -29,6 +29,9 @@ def parse(argv):
     ap.add_argument("--engine", choices=("eevee", "cycles"), default="eevee")
     ap.add_argument("--frames", type=int, default=0, help="render a head turn of N frames instead of a still")
     ap.add_argument("--motion-blur", action="store_true", help="motion blur on the head turn (the coat keeps one topology in renders)")
+    ap.add_argument("--motion", action="store_true",
+                    help="fur with inertia: the head turns in the first half of --frames and stops, the fur lags and settles "
+                         "(baked into bear.blend, so any frame renders alone); writes out/bear_motion_strip.png")
     ap.add_argument("--out", type=Path, default=ROOT / "out", help="output folder (default out/)")
     ap.add_argument("--no-fur", action="store_true", help="render the bare body (for comparisons)")
     ap.add_argument("--transparent", action="store_true", help="no ground, transparent background (for measuring coverage)")
@@ -152,17 +155,46 @@ def build_bear():
     return bear, rig
 
 
-def animate_head(rig, frames):
-    """A still looks a little towards the camera; frames turn the head from one side to the other."""
+def animate_head(rig, frames, stop_half_way=False):
+    """A still looks a little towards the camera; frames turn the head from one side to the other (with
+    ``stop_half_way``, in the first half, then hold: what inertia needs to show a lag and a settle)."""
     import bpy
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = 1, max(frames, 1)
     bone = rig.pose.bones["head"]
     bone.rotation_mode = "XYZ"
-    keys = ((1, 20.0),) if frames <= 0 else ((1, -35.0), (max(frames, 2), 35.0))
+    end = max(frames // 2, 2) if stop_half_way else max(frames, 2)
+    keys = ((1, 20.0),) if frames <= 0 else ((1, -35.0), (end, 35.0))
     for frame, angle in keys:
         bone.rotation_euler = (0.0, math.radians(angle), 0.0)   # about the bone's axis: the neck turns
         bone.keyframe_insert("rotation_euler", frame=frame)
+
+
+def strip_frames(frames, count=6):
+    """Frames for the strip: spread over the shot, with more where the fur settles (after the turn)."""
+    half = max(frames // 2, 2)
+    picks = [1, half // 2, half, half + max(frames // 16, 1), half + max(frames // 6, 2), frames]
+    return sorted({min(max(f, 1), frames) for f in picks})[:count]
+
+
+def write_strip(paths, target):
+    """The rendered PNGs side by side, written through Blender's own image I/O (no Pillow in Blender)."""
+    import bpy
+    import numpy as np
+    tiles = []
+    for p in paths:
+        im = bpy.data.images.load(str(p))
+        px = np.empty(im.size[0] * im.size[1] * 4, np.float32)
+        im.pixels.foreach_get(px)
+        tiles.append(px.reshape(im.size[1], im.size[0], 4))
+        bpy.data.images.remove(im)
+    row = np.concatenate(tiles, axis=1)
+    out = bpy.data.images.new("Strip", row.shape[1], row.shape[0], alpha=True)
+    out.pixels.foreach_set(row.ravel())
+    out.filepath_raw = str(target)
+    out.file_format = "PNG"
+    out.save()
+    bpy.data.images.remove(out)
 
 
 def stage(args, pelt):
@@ -227,11 +259,14 @@ def main(argv=None):
     bpy.ops.wm.read_homefile(use_empty=True)
     stage(args, pelt)
     bear, rig = build_bear()
-    animate_head(rig, args.frames)
+    animate_head(rig, args.frames, stop_half_way=args.motion)
     scene = bpy.context.scene
     scene.frame_set(1)
     if not args.no_fur:
+        for obj in bpy.context.selected_objects:   # Add Fur grows fur on every selected mesh: the bear only
+            obj.select_set(False)
         bpy.context.view_layer.objects.active = bear
+        bear.select_set(True)
         kw = {"preset": args.preset}
         if args.shells:
             kw.update(shells=args.shells, auto_shells=False)
@@ -241,6 +276,13 @@ def main(argv=None):
             return 1
         fur = bpy.data.objects["Bear Fur"]
         fur.visible_shadow = False   # fur shadows cost minutes on a software renderer
+        if args.motion:
+            fur.pelt.motion_inertia, fur.pelt.motion_spring, fur.pelt.motion_damping = 1.0, 1.5, 0.25
+            bpy.ops.wm.save_as_mainfile(filepath=str(out / "bear.blend"))   # the bake is packed into the saved file
+            bpy.context.view_layer.objects.active = fur
+            if bpy.ops.pelt.bake_motion() != {"FINISHED"}:
+                print("demo: Pelt could not bake the motion", file=sys.stderr)
+                return 1
     print(f"demo: scene built in {time.perf_counter() - start:.1f} s ({len(bear.data.vertices)} skin vertices)", flush=True)
     stills = [1] if args.frames <= 0 else list(range(1, args.frames + 1))
     for i, frame in enumerate(stills, 1):
@@ -250,6 +292,10 @@ def main(argv=None):
         t = time.perf_counter()
         bpy.ops.render.render(write_still=True)
         print(f"demo: frame {i}/{len(stills)} -> {out / name} ({time.perf_counter() - t:.1f} s)", flush=True)
+    if args.motion and args.frames > 0:
+        strip = out / "bear_motion_strip.png"
+        write_strip([out / f"bear_{f:04d}.png" for f in strip_frames(args.frames)], strip)
+        print(f"demo: strip of frames {strip_frames(args.frames)} -> {strip}", flush=True)
     scene.frame_set(1)
     bpy.ops.wm.save_as_mainfile(filepath=str(out / "bear.blend"), compress=True)
     print(f"demo: saved {out / 'bear.blend'}; total {time.perf_counter() - start:.1f} s", flush=True)

@@ -10,6 +10,7 @@ UV = "pelt_uv"                    # corner 2-D vector: texture coordinates in ti
 DENSITY = "pelt_density"          # point float: density mask value (1 where there is no mask)
 LIFT = "pelt_lift"                # point vector, inside the node tree only: offset of the top shell
 NEED = "pelt_need"                # point float, measure mode only: the shell count the camera wants
+VERTEX = "pelt_vertex"            # point int, with motion only: the surface vertex a coat vertex grows from
 COMB = "pelt_comb"                # corner colour on the surface: hair direction in UV space, RG = 0.5 + 0.5 * (du, dv)
 
 KIND_SHELL = 1

@@ -175,7 +175,7 @@ def demo_bear(pelt, *flags):
     demo.animate_head(rig, args.frames)
     scene = bpy.context.scene
     scene.frame_set(1)
-    bpy.context.view_layer.objects.active = bear
+    activate(bear)   # Add Fur grows on every selected mesh: the bear only
     assert bpy.ops.pelt.add_fur(preset=args.preset) == {"FINISHED"}
     return scene, bear, pelt.addon.fur.coat_of(bear), demo
 

@@ -512,3 +512,30 @@ def test_mean_lean_stays_finite_for_hairs_lying_flat():
     np.testing.assert_allclose(furgen.mean_lean(np.ones(3), np.radians([89.9, 90, 90]), np.zeros(3)), [MAX_LEAN, 0.0])
     np.testing.assert_allclose(furgen.mean_lean(np.ones(2), np.radians([20, 40]), np.radians([90, 90])),
                                [0.0, (np.sin(np.radians(20)) + np.sin(np.radians(40))) / (np.cos(np.radians(20)) + np.cos(np.radians(40)))], atol=1e-12)
+
+
+def test_slice_depths_of_8bit_codes_equal_the_texel_by_texel_mean():
+    rng = np.random.default_rng(3)
+    codes = rng.integers(0, 256, (5, 32, 24), dtype=np.uint8)
+    codes[2] = 255   # fully covered: the floor at 1e-4 transmittance
+    codes[3] = 0
+    np.testing.assert_allclose(furgen.slice_depths_8bit(codes), furgen.slice_depths(codes / 255.0), rtol=1e-12)
+    with pytest.raises(ValueError, match="uint8"):
+        furgen.slice_depths_8bit(codes.astype(np.int32))
+
+
+def test_generating_in_steps_gives_the_very_same_textures():
+    p = furgen.PRESETS["bear"].replace(resolution=512, shells=24, density=20000)   # 8 slices a chunk at 512
+    steps = furgen.generate_steps(p, rng=5)
+    progress = []
+    while True:
+        try:
+            progress.append(next(steps))
+        except StopIteration as done:
+            stepped = done.value
+            break
+    whole = furgen.generate(p, rng=5)
+    assert len(progress) >= 4 and progress == sorted(progress) and 0 < progress[0] and progress[-1] <= 1
+    for name in ("shells", "fin", "color", "lut"):
+        assert np.array_equal(getattr(stepped, name), getattr(whole, name)), name
+    assert whole.shells.tobytes() == furgen.generate(p, rng=5).shells.tobytes()

@@ -480,6 +480,8 @@ def test_bad_targets_report_and_change_nothing(what):
     elif what == "empty mesh":
         activate(mesh_object("Empty", [(0, 0, 0), (1, 0, 0)], [], [(0, 1)]))
     else:
+        for o in bpy.context.selected_objects:
+            o.select_set(False)
         bpy.context.view_layer.objects.active = None
     before = datablock_names()
     with pytest.raises(RuntimeError, match="mesh|faces|Select"):
@@ -532,7 +534,7 @@ def test_resizing_a_coat_leaves_no_stale_images(sizes):
     fur = coat(s)
     fur.pelt.slices = sizes[1]
     activate(fur)
-    assert bpy.ops.pelt.rebuild() == {"FINISHED"}
+    assert bpy.ops.pelt.bake_textures() == {"FINISHED"}
     groups = -(-sizes[1] // 4)
     assert len(fur.pelt.shell_images) == groups and len(fur.pelt.shell_materials) == groups
     owned = set(F.owned(fur))
@@ -674,7 +676,8 @@ def test_choosing_a_preset_changes_the_coat(blender):
     fur = coat(s)
     key, height = fur.pelt.texture_key, fur.pelt.height
     colour = np.array(fur.pelt.color_image.pixels[:])
-    fur.pelt.preset = "shaggy"
+    fur.pelt.preset = "shaggy"   # the settings change at once, the textures follow in steps on a timer
+    blender.addon.live.flush()
     shaggy = blender.furgen.PRESETS["shaggy"]
     assert json.loads(fur.pelt.params_json) == shaggy.to_json()
     assert fur.pelt.height == pytest.approx(shaggy.max_height) != pytest.approx(height)

@@ -195,7 +195,7 @@ def test_cycles_gets_enough_transparent_bounces():
     fur = F.coat_of(s)
     fur.pelt.slices = 100
     activate(fur)
-    bpy.ops.pelt.rebuild()
+    bpy.ops.pelt.bake_textures()
     fur.pelt.render_shells = 100   # live changes keep it in step
     assert scene.cycles.transparent_max_bounces >= 2 * 100
 
@@ -206,7 +206,7 @@ def test_rebuild_updates_images_in_place_and_bakes_lower_detail():
     activate(fur)
     before = {im.as_pointer() for im in F.textures_of(fur)}
     fur.pelt.texture_lod = 1
-    assert bpy.ops.pelt.rebuild() == {"FINISHED"}
+    assert bpy.ops.pelt.bake_textures() == {"FINISHED"}
     assert {im.as_pointer() for im in F.textures_of(fur)} == before   # the same datablocks, rewritten
     assert tuple(fur.pelt.shell_images[0].image.size) == (32, 32)       # mip level 1 of 64^2
     assert tuple(fur.pelt.fin_image.size)[0] == 32

@@ -1,0 +1,68 @@
+"""Coat presets: FurGen's own (furgen/presets.json) and the user's, JSON files of the same format in the
+extension's user folder. A file is validated completely before anything is applied: Blender's stock
+ExecutePreset runs ``.py`` files and keeps half an applied preset when one line fails."""
+
+import os
+import re
+
+import bpy
+
+from ..shaders import materials as M
+from .props import ROOT_PACKAGE
+
+LOOK = tuple(key for _socket, key, _default in M.SETTINGS if "color" not in key)   # colours live in the params
+
+
+def folder(create=False):
+    """The user presets folder (None if it does not exist and ``create`` is False)."""
+    path = bpy.utils.extension_path_user(ROOT_PACKAGE, path="presets", create=create)
+    return path if create or os.path.isdir(path) else None
+
+
+def user_presets():
+    """(label, path) of every user preset file, sorted by label."""
+    path = folder()
+    if path is None:
+        return []
+    files = sorted(f for f in os.listdir(path) if f.lower().endswith(".json"))
+    return [(bpy.path.display_name(f, title_case=False), os.path.join(path, f)) for f in files]
+
+
+def file_name(label: str) -> str:
+    stem = re.sub(r"[^\w\- ]", "_", label).strip()
+    if not stem:
+        raise ValueError("a preset needs a name")
+    return stem + ".json"
+
+
+def read(path, settings):
+    """(name, FurParams, look) of the preset file at ``path``, every value checked against the coat's
+    settings (``settings``: a PELT_PG_fur, for its ranges). ValueError says what is wrong."""
+    from .. import furgen
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ValueError(f"cannot read preset '{path}': {e}") from None
+    name, params, _description, look = furgen.read_preset(text)
+    for key, value in look.items():
+        if key not in LOOK:
+            raise ValueError(f"preset '{name}': unknown look setting '{key}'; allowed {', '.join(LOOK)}")
+        prop = settings.bl_rna.properties[key]
+        if not prop.hard_min <= value <= prop.hard_max:
+            raise ValueError(f"preset '{name}': {key}={value!r} is out of range: allowed {prop.hard_min:g} to {prop.hard_max:g}")
+    return name, params, look
+
+
+def write(label, fur):
+    """Save ``fur``'s strands and look as a user preset named ``label``; returns its path."""
+    from .. import furgen
+    from . import fur as F
+    s = fur.pelt
+    params = F.params_of(s)
+    look = {key: round(float(getattr(s, key)), 6) for key in LOOK}
+    path = os.path.join(folder(create=True), file_name(label))
+    text = furgen.preset_text(label, params, f"Saved from '{fur.name}'", look)
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(text)
+    return path

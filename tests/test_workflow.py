@@ -1,0 +1,574 @@
+"""The artist's workflow: strand settings in the panel, live rebakes (debounced, stepped, only the work a
+change needs), presets (FurGen's and the user's), grooming, undo, and never leaving a mess."""
+
+import time
+
+import numpy as np
+import pytest
+
+from helpers import activate, evaluated, mesh_object, positions, sphere
+
+pytestmark = pytest.mark.usefixtures("blender")
+
+F = L = P = SP = None   # the installed extension's modules, bound per test
+
+
+@pytest.fixture(autouse=True)
+def modules(blender):
+    global F, L, P, SP
+    F, L, P, SP = blender.addon.fur, blender.addon.live, blender.addon.presets, blender.addon.strand_props
+    L.clear()
+    yield
+    L.clear()
+
+
+def add_fur(obj, **kw):
+    import bpy
+    activate(obj)
+    kw.setdefault("preset", "bear")
+    kw.setdefault("resolution", 32)
+    assert bpy.ops.pelt.add_fur(**kw) == {"FINISHED"}
+    return F.coat_of(obj)
+
+
+def pixels(image):
+    a = np.empty(len(image.pixels), np.float32)
+    image.pixels.foreach_get(a)
+    return a
+
+
+def shell_pixels(fur):
+    return np.concatenate([pixels(r.image) for r in fur.pelt.shell_images])
+
+
+def fresh_file(empty=True):
+    """A new file (empty, or the factory scene), Pelt still enabled (factory settings turn extensions off)."""
+    import bpy
+    from conftest import _enable
+    bpy.ops.wm.read_factory_settings(use_empty=empty)
+    _enable()
+
+
+def everything():
+    """Every datablock in the file, by collection (all of bpy.data's ID collections)."""
+    import bpy
+    kinds = [p.identifier for p in bpy.data.bl_rna.properties if p.type == "COLLECTION"]
+    return {k: sorted(x.name for x in getattr(bpy.data, k)) for k in kinds if k not in ("window_managers", "workspaces", "screens")}
+
+
+# --- strand settings ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("preset", ["bear", "velvet", "shaggy", "sheep"])
+def test_the_strand_settings_hold_the_preset_exactly(preset, blender):
+    PRESETS = blender.furgen.PRESETS
+    s = sphere(8, 4)
+    fur = add_fur(s, preset=preset)
+    params = F.params_of(fur.pelt)
+    for name in SP.NAMES:
+        assert getattr(params, name) == getattr(PRESETS[preset], name), name
+    assert params.color_variation == pytest.approx(PRESETS[preset].color_variation)
+
+
+def test_every_mode_of_a_strand_parameter_reaches_furgen():
+    import bpy
+    fur = add_fur(sphere(8, 4))
+    g = fur.pelt.curl_turns
+    g.mode = "FIXED"
+    g.value = 3.0
+    assert F.params_of(fur.pelt).curl_turns.kind == "fixed" and F.params_of(fur.pelt).curl_turns.a == 3.0
+    g.mode, g.distribution, g.minimum, g.maximum = "RANDOM", "UNIFORM", 1.0, 2.0
+    assert (F.params_of(fur.pelt).curl_turns.kind, F.params_of(fur.pelt).curl_turns.b) == ("uniform", 2.0)
+    g.distribution, g.median, g.sigma = "LOGNORMAL", 2.5, 0.25
+    assert F.params_of(fur.pelt).curl_turns.kind == "lognormal"
+    # a texture map in tile space: black gives Low, white gives High
+    im = bpy.data.images.new("Stripes", 8, 8, float_buffer=True)
+    rgba = np.zeros((8, 8, 4), np.float32)
+    rgba[:, 4:, :3] = 1.0
+    rgba[..., 3] = 1.0
+    im.pixels.foreach_set(rgba.ravel())
+    g = fur.pelt.length
+    g.mode, g.image, g.map_low, g.map_high = "TEXTURE", im, 0.2, 0.9
+    p = F.params_of(fur.pelt).length
+    assert p.kind == "texture" and (p.a, p.b) == (0.2, 0.9)
+    np.testing.assert_allclose(p.map[:, :4], 0.0) and np.testing.assert_allclose(p.map[:, 4:], 1.0)
+    # tilt is an angle in Blender and degrees in FurGen
+    fur.pelt.tilt.mode, fur.pelt.tilt.value = "FIXED", np.radians(30.0)
+    assert F.params_of(fur.pelt).tilt.a == pytest.approx(30.0)
+
+
+def test_the_azimuths_mean_is_the_comb_and_turns_the_coat_at_once():
+    fur = add_fur(sphere(8, 4), preset="bear")
+    assert fur.pelt.comb_angle == pytest.approx(np.radians(-90.0), abs=1e-5)   # the bear combs down the UV map
+    before = positions(evaluated(fur)).copy()
+    fur.pelt.azimuth.mean = 0.0
+    assert fur.pelt.comb_angle == pytest.approx(0.0, abs=1e-6)
+    assert np.abs(positions(evaluated(fur)) - before).max() > 1e-3     # the lean turned before any rebake
+
+
+def test_tile_size_reaches_furgen_and_keeps_the_texels_their_size_on_the_surface():
+    fur = add_fur(sphere(8, 4))
+    scale, key = fur.pelt.uv_scale, fur.pelt.texture_key
+    fur.pelt.tile_size = 0.5
+    L.flush()
+    assert F.params_of(fur.pelt).tile_size == pytest.approx(0.5)
+    assert fur.pelt.uv_scale == pytest.approx(scale / 2, rel=1e-4) and fur.pelt.texture_key != key
+
+
+def test_a_texture_map_that_cannot_be_read_is_refused_and_the_textures_stay(tmp_path):
+    import bpy
+    fur = add_fur(sphere(8, 4))
+    before = shell_pixels(fur)
+    missing = bpy.data.images.new("Gone", 4, 4)
+    missing.source = "FILE"
+    missing.filepath = str(tmp_path / "gone.png")   # no such file: no pixels
+    fur.pelt.thickness_base.mode = "TEXTURE"
+    fur.pelt.thickness_base.image = missing
+    L.flush()
+    assert "not loaded" in fur.pelt.bake_error and np.array_equal(shell_pixels(fur), before)
+    wide = bpy.data.images.new("Wide", SP.MAX_MAP_SIDE + 1, 1)
+    fur.pelt.thickness_base.image = wide
+    L.flush()
+    assert "allowed 1 to 4096" in fur.pelt.bake_error and np.array_equal(shell_pixels(fur), before)
+    fur.pelt.thickness_base.mode = "FIXED"
+    L.flush()
+    assert fur.pelt.bake_error == "" and not np.array_equal(shell_pixels(fur), before)
+
+
+# --- live rebakes ------------------------------------------------------------------------------------
+
+def test_strand_settings_rebake_by_themselves_debounced_and_in_steps():
+    fur = add_fur(sphere(8, 4))
+    before = shell_pixels(fur)
+    F.WORK.clear()
+    for seed in (1, 2, 3, 4, 5):   # a slider dragged through five values
+        fur.pelt.seed = seed
+    assert L.busy() and F.WORK["textures"] == 0      # nothing baked while the setting moves
+    assert L.step(now=time.monotonic()) and not L._running   # not due until it has rested
+    steps = 0
+    while L.busy():
+        L.step(now=float("inf"))
+        steps += 1
+    assert F.WORK["textures"] == 1 and steps >= 4    # one bake, for the last value, over several calls
+    assert not np.array_equal(shell_pixels(fur), before)
+    assert fur.pelt.texture_key == F.texture_key(fur)
+
+
+def test_a_bad_value_typed_through_python_is_reported_and_changes_nothing():
+    fur = add_fur(sphere(8, 4))
+    before, keys = shell_pixels(fur), (fur.pelt.texture_key, fur.pelt.material_key)
+    fur.pelt.density = -5.0            # clamped by Blender to its minimum (0 hairs)...
+    assert fur.pelt.density == 0.0
+    fur.pelt.density = 96000.0
+    fur.pelt.length.mode = "RANDOM"
+    fur.pelt.length.distribution = "UNIFORM"
+    fur.pelt.length.minimum, fur.pelt.length.maximum = 0.9, 0.5   # ...but a range upside down is refused
+    L.flush()
+    assert "length" in fur.pelt.bake_error and "low <= high" in fur.pelt.bake_error
+    assert np.array_equal(shell_pixels(fur), before) and (fur.pelt.texture_key, fur.pelt.material_key) == keys
+
+
+def test_only_the_work_a_change_needs_is_redone_with_two_coats_sharing():
+    a, b = sphere(8, 4, name="A"), sphere(8, 4, name="B")
+    fa, fb = add_fur(a), add_fur(b)
+    assert F.textures_of(fa) == F.textures_of(fb) and F.materials_of(fa) == F.materials_of(fb)
+    F.WORK.clear()
+    fb.pelt.root_color = (1.0, 0.0, 0.0)          # look: no texture, lookup, material or geometry work
+    fb.pelt.sheen_strength = 1.5
+    L.flush()
+    assert sum(F.WORK.values()) == 0 and F.materials_of(fa) == F.materials_of(fb)
+    fb.pelt.render_shells = 4                     # a shell count: geometry inputs only
+    fb.pelt.height = 0.05
+    L.flush()
+    assert set(F.WORK) == {"geometry"} and F.textures_of(fa) == F.textures_of(fb)
+    F.WORK.clear()
+    fb.pelt.shininess = 200.0                     # the small lookup texture only
+    assert F.WORK["textures"] == 0 and F.WORK["lut"] == 1 and F.textures_of(fa) == F.textures_of(fb)
+    F.WORK.clear()
+    mine = shell_pixels(fa)
+    fb.pelt.seed = 9                              # strands: B's own textures, A's untouched
+    L.flush()
+    assert F.WORK["textures"] == 1 and F.textures_of(fa) != F.textures_of(fb)
+    assert np.array_equal(shell_pixels(fa), mine)
+    F.WORK.clear()
+    F.build(__import__("bpy").context, fb)        # nothing changed since: nothing is redone
+    assert F.WORK["textures"] == F.WORK["lut"] == F.WORK["materials"] == 0
+
+
+def test_renders_and_saves_finish_a_pending_rebake(tmp_path):
+    import bpy
+    fur = add_fur(sphere(8, 4))
+    fur.pelt.seed = 4
+    assert L.busy()
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "coat.blend"))
+    assert not L.busy() and fur.pelt.texture_key == F.texture_key(fur)
+
+
+# --- presets ---------------------------------------------------------------------------------------
+
+def strands(params):
+    return {name: getattr(params, name).to_json() for name in SP.NAMES} | {
+        k: round(float(getattr(params, k)), 5) for k in ("density", "max_height", "tile_size", "shells", "color_variation", "shininess")}
+
+
+def test_presets_menu_applies_furgens_and_the_users_own(tmp_path, blender):
+    import bpy
+    PRESETS = blender.furgen.PRESETS
+    fur = add_fur(sphere(8, 4))
+    activate(fur)
+    fur.pelt.seed = 3
+    fur.pelt.tilt.mean = np.radians(40.0)
+    fur.pelt.self_shadow = 0.2
+    L.flush()
+    mine = F.params_of(fur.pelt)
+    assert bpy.ops.pelt.preset_add(name="Long Brown") == {"FINISHED"}
+    labels = [label for label, _ in P.user_presets()]
+    assert labels == ["Long Brown"] and fur.pelt.preset_name == "Long Brown"
+    fur.pelt.self_shadow = 0.6
+    assert bpy.ops.pelt.preset_apply(name="velvet") == {"FINISHED"}   # FurGen's presets hold strands, not the look
+    assert L.busy()   # the textures follow in steps
+    L.flush()
+    assert fur.pelt.texture_key == F.texture_key(fur)
+    assert strands(F.params_of(fur.pelt)) == strands(PRESETS["velvet"]) and fur.pelt.self_shadow == pytest.approx(0.6)
+    path = P.user_presets()[0][1]
+    assert bpy.ops.pelt.preset_apply(filepath=path) == {"FINISHED"}
+    L.flush()
+    assert strands(F.params_of(fur.pelt)) == strands(mine) and fur.pelt.seed == 3 and fur.pelt.self_shadow == pytest.approx(0.2)
+    assert bpy.ops.pelt.preset_add(remove_active=True) == {"FINISHED"}
+    assert P.user_presets() == []
+
+
+@pytest.mark.parametrize("text", [
+    "{garbage", "[1, 2]", '{"a": 1}', '{"a": {"params": {"density": -1}}}', '{"a": {"params": {"wool": 1}}}',
+    '{"a": {"params": {"tilt": {"kind": "texture", "a": 0, "b": 1}}}}', '{"a": {"params": {}, "look": {"self_shadow": 7}}}',
+    '{"a": {"params": {}, "look": {"sparkle": 1}}}',
+])
+def test_a_garbage_preset_file_is_refused_and_leaves_the_scene_unchanged(text, tmp_path):
+    import bpy
+    fur = add_fur(sphere(8, 4))
+    activate(fur)
+    path = tmp_path / "bad.json"
+    path.write_text(text)
+    settings = {k: str(getattr(fur.pelt, k)) for k in ("params_json", "density", "texture_key", "self_shadow", "preset_name")}
+    strands = F.params_of(fur.pelt)
+    before = everything()
+    with pytest.raises(RuntimeError, match="Pelt: "):
+        bpy.ops.pelt.preset_apply(filepath=str(path))
+    assert {k: str(getattr(fur.pelt, k)) for k in settings} == settings and F.params_of(fur.pelt) == strands
+    assert everything() == before
+
+
+# --- operators --------------------------------------------------------------------------------------
+
+def test_add_fur_works_on_every_selected_mesh_and_updates_on_a_second_call():
+    import bpy
+    a, b = sphere(8, 4, name="A"), sphere(8, 4, name="B")
+    camera = bpy.context.scene.camera
+    for o in bpy.context.selected_objects:
+        o.select_set(False)
+    a.select_set(True)
+    b.select_set(True)
+    camera.select_set(True)                          # not a mesh: skipped, not refused
+    bpy.context.view_layer.objects.active = a
+    assert bpy.ops.pelt.add_fur(preset="velvet", resolution=32) == {"FINISHED"}
+    assert F.coat_of(a) is not None and F.coat_of(b) is not None
+    names = sorted(o.name for o in bpy.data.objects)
+    assert bpy.ops.pelt.add_fur(preset="velvet", resolution=32, seed=4) == {"FINISHED"}
+    assert sorted(o.name for o in bpy.data.objects) == names and F.coat_of(b).pelt.seed == 4
+
+
+def test_operators_have_tooltips_and_undo_where_they_change_data():
+    import bpy
+    ops = [getattr(bpy.types, name) for name in dir(bpy.types) if name.startswith("PELT_OT_")]
+    assert len(ops) >= 13
+    files_only = {"pelt.export_gltf", "pelt.preset_add"}   # write files: nothing in the scene to undo
+    for op in ops:
+        assert op.__doc__ and len(op.__doc__.split()) >= 5, op.bl_idname
+        if op.bl_idname not in files_only:
+            assert {"REGISTER", "UNDO"} <= set(op.bl_options), op.bl_idname
+
+
+def test_undo_and_redo_bring_back_the_settings_and_the_pixels():
+    import bpy
+    s = sphere(8, 4, name="Undone")
+    fur = add_fur(s)
+    first = shell_pixels(fur)
+    bpy.ops.ed.undo_push(message="coat")
+    fur.pelt.seed = 7
+    fur.pelt.shininess = 300.0
+    L.flush()
+    second, lut = shell_pixels(fur), pixels(fur.pelt.lut)
+    bpy.ops.ed.undo_push(message="seed")
+    assert bpy.ops.ed.undo() == {"FINISHED"}
+    fur = F.coat_of(bpy.data.objects["Undone"])
+    assert fur.pelt.seed == 0 and np.array_equal(shell_pixels(fur), first)
+    assert not np.array_equal(pixels(fur.pelt.lut), lut)
+    assert bpy.ops.ed.redo() == {"FINISHED"}
+    fur = F.coat_of(bpy.data.objects["Undone"])
+    assert fur.pelt.seed == 7 and np.array_equal(shell_pixels(fur), second) and np.array_equal(pixels(fur.pelt.lut), lut)
+
+
+# --- grooming ---------------------------------------------------------------------------------------
+
+def test_paint_length_and_density_make_groups_that_shape_the_coat_live():
+    import bpy
+    s = sphere(8, 4, name="Groomed")
+    fur = add_fur(s, preset="velvet", shells=4, auto_shells=False)
+    count = len(evaluated(fur).vertices)
+    reach = np.abs(positions(evaluated(fur))).max()
+    activate(fur)
+    assert bpy.ops.pelt.paint_length() == {"FINISHED"}
+    assert bpy.context.mode == "PAINT_WEIGHT" and bpy.context.active_object == s
+    assert fur.pelt.length_map == "Pelt Length" and np.abs(positions(evaluated(fur))).max() == pytest.approx(reach)
+    s.vertex_groups["Pelt Length"].add(range(len(s.data.vertices)), 0.5, "REPLACE")   # what a brush stroke writes
+    assert np.abs(positions(evaluated(fur))).max() < reach
+    bpy.ops.object.mode_set(mode="OBJECT")
+    activate(fur)
+    assert bpy.ops.pelt.paint_density() == {"FINISHED"} and fur.pelt.density_mask == "Pelt Density"
+    assert len(evaluated(fur).vertices) == count
+    s.vertex_groups["Pelt Density"].add(range(len(s.data.vertices)), 0.0, "REPLACE")
+    assert len(evaluated(fur).vertices) < count
+
+
+def test_paint_comb_starts_from_the_comb_angle_and_the_painted_direction_leans_the_coat():
+    import bpy
+    s = sphere(12, 6, name="Combed")
+    fur = add_fur(s, preset="bear", shells=4, auto_shells=False)
+    fur.pelt.comb_angle = 0.0
+    lean_u = positions(evaluated(fur)).copy()
+    activate(fur)
+    assert bpy.ops.pelt.paint_comb() == {"FINISHED"} and bpy.context.mode == "PAINT_VERTEX"
+    attr = s.data.color_attributes[fur.pelt.comb_map]
+    assert attr.domain == "CORNER" and s.data.color_attributes.active_color.name == attr.name
+    np.testing.assert_allclose(positions(evaluated(fur)), lean_u, atol=1e-5)   # started from the Comb Angle: no change
+    rgba = np.tile(np.array([0.5, 1.0, 0.5, 1.0], np.float32), len(s.data.loops))   # paint +V everywhere
+    attr.data.foreach_set("color", rgba)
+    s.data.update()
+    assert np.abs(positions(evaluated(fur)) - lean_u).max() > 1e-3
+
+
+# --- never leave a mess -----------------------------------------------------------------------------
+
+def test_add_then_remove_leaves_every_collection_and_the_presets_as_they_were():
+    import bpy
+    s = sphere(8, 4, name="Clean")
+    before, presets = everything(), P.user_presets()
+    add_fur(s)
+    activate(F.coat_of(s))
+    assert bpy.ops.pelt.remove_fur() == {"FINISHED"}
+    assert everything() == before and P.user_presets() == presets
+
+
+def test_add_twice_and_rebake_ten_times_makes_no_copies():
+    import bpy
+    s = sphere(8, 4, name="Twice")
+    add_fur(s)
+    add_fur(s, seed=2)
+    fur = F.coat_of(s)
+    activate(fur)
+    for seed in range(10):
+        fur.pelt.seed = seed
+        L.flush()
+        assert bpy.ops.pelt.bake_textures() == {"FINISHED"}
+    names = [n for names in everything().values() for n in names]
+    assert not [n for n in names if ".00" in n]
+
+
+def test_invalid_targets_are_refused_with_a_message_and_change_nothing():
+    import bpy
+    before = everything()
+    cam = bpy.context.scene.camera
+    activate(cam)
+    with pytest.raises(RuntimeError, match="camera, not a mesh"):
+        bpy.ops.pelt.add_fur()
+    activate(mesh_object("Wire", [(0, 0, 0), (1, 0, 0)], [], [(0, 1)]))
+    with pytest.raises(RuntimeError, match="no faces"):
+        bpy.ops.pelt.add_fur()
+    assert {k: v for k, v in everything().items() if k not in ("objects", "meshes")} == \
+           {k: v for k, v in before.items() if k not in ("objects", "meshes")}
+
+
+def test_a_linked_duplicate_gets_no_coat_until_asked_and_an_appended_coat_comes_whole(tmp_path):
+    import bpy
+    s = sphere(8, 4, name="Original")
+    fur = add_fur(s, preset="velvet", shells=4, auto_shells=False)
+    activate(s)
+    bpy.ops.object.duplicate(linked=True)
+    twin = bpy.context.active_object
+    assert twin.data == s.data and F.coat_of(twin) is None
+    assert F.coat_of(s) == fur and len([o for o in bpy.data.objects if F.is_coat(o)]) == 1
+    twin_fur = add_fur(twin, preset="velvet", shells=4, auto_shells=False)
+    assert twin_fur.pelt.surface == twin and len(evaluated(twin_fur).vertices) == len(evaluated(fur).vertices)
+    count, name = len(evaluated(fur).vertices), fur.name
+    path = tmp_path / "source.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    fresh_file()
+    with bpy.data.libraries.load(str(path), link=False) as (src, dst):
+        dst.objects = ["Original", name]
+    for obj in dst.objects:
+        bpy.context.scene.collection.objects.link(obj)
+    appended = F.coat_of(bpy.data.objects["Original"])
+    assert appended is not None and len(evaluated(appended).vertices) == count
+    assert all(m is not None and m.users for m in F.materials_of(appended)) and appended.pelt.shell_images[0].image.packed_file is not None
+    assert tuple(appended.pelt.shell_images[0].image.size) == (32, 32)
+
+
+def test_a_library_linked_surface_is_refused_and_its_override_gets_fur(tmp_path):
+    import bpy
+    sphere(8, 4, name="Linked")
+    path = tmp_path / "library.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    fresh_file()
+    with bpy.data.libraries.load(str(path), link=True) as (src, dst):
+        dst.objects = ["Linked"]
+    linked = dst.objects[0]
+    bpy.context.scene.collection.objects.link(linked)
+    activate(linked)
+    with pytest.raises(RuntimeError, match="linked from .*library override"):
+        bpy.ops.pelt.add_fur()
+    override = linked.override_create(remap_local_usages=True)
+    fur = add_fur(override, preset="velvet", shells=4, auto_shells=False)
+    assert fur.pelt.surface == override and len(evaluated(fur).vertices) > 0
+
+
+# --- the panel --------------------------------------------------------------------------------------
+
+class _Layout:
+    """Stands in for a UILayout: records what the panel draws and checks every property exists."""
+
+    def __init__(self, seen):
+        self.seen = seen
+        self.use_property_split = self.use_property_decorate = self.active = True
+
+    def _child(self, *_a, **_k):
+        return _Layout(self.seen)
+
+    row = column = box = split = _child
+
+    def prop(self, data, key, **_k):
+        assert key in data.bl_rna.properties, key
+        self.seen.append(key)
+
+    def prop_search(self, data, key, search_data, search_key, **_k):
+        assert key in data.bl_rna.properties and search_key in search_data.bl_rna.properties
+        self.seen.append(key)
+
+    def template_ID(self, data, key, **_k):
+        self.seen.append(key)
+
+    def operator(self, idname, **_k):
+        import bpy
+        module, name = idname.split(".")
+        assert hasattr(getattr(bpy.ops, module), name), idname
+
+        class _Props:
+            pass
+        return _Props()
+
+    def menu(self, *_a, **_k):
+        pass
+
+    def label(self, *_a, **_k):
+        pass
+
+    def separator(self, *_a, **_k):
+        pass
+
+
+def test_the_panel_shows_every_setting_and_only_the_fields_a_mode_needs(blender):
+    import bpy
+    panel = blender.addon.panel
+    fur = add_fur(sphere(8, 4))
+    fur.pelt.auto_shells = False
+    seen = []
+    fur.pelt.motion_inertia = 0.5
+    for draw in (panel._draw_coat, panel._draw_strands, panel._draw_look, panel._draw_motion):
+        draw(_Layout(seen), fur)
+    for key in ("height", "viewport_shells", "render_shells", "fins", "fur_shadows", "density_mask", "length_map",
+                "comb_angle", "density", "resolution", "slices", "seed", "color_variation", "root_color", "tip_color",
+                "self_shadow", "sheen_strength", "shininess", "shell_fade_angle", "fin_fade_angle", "motion_droop",
+                "motion_gravity", "motion_wind", "motion_wind_direction", "motion_gust_size", "motion_gust_speed",
+                "motion_inertia", "motion_spring", "motion_damping", "motion_stiffness"):
+        assert key in seen, key
+    assert seen.count("mode") == len(SP.NAMES)
+    # bear: thickness_base is log-normal, thickness_tip fixed: each shows its own fields
+    assert {"median", "sigma", "value", "minimum", "maximum", "mean", "deviation"} <= set(seen)
+    seen.clear()
+    for name in SP.NAMES:
+        getattr(fur.pelt, name).mode = "FIXED"
+    panel._draw_strands(_Layout(seen), fur)
+    assert not {"median", "sigma", "minimum", "maximum", "mean", "deviation", "image"} & set(seen)
+    for cls in ("PELT_PT_fur", "PELT_PT_coat", "PELT_PT_strands", "PELT_PT_look", "PELT_PT_motion", "PELT_PT_view3d_fur",
+                "PELT_PT_view3d_coat"):
+        assert hasattr(bpy.types, cls), cls
+    for settings in [fur.pelt] + [getattr(fur.pelt, n) for n in SP.NAMES]:
+        for prop in settings.bl_rna.properties:
+            if prop.identifier != "rna_type" and not prop.is_hidden:
+                assert prop.name and prop.description, f"{settings.bl_rna.identifier}.{prop.identifier}"
+
+
+@pytest.mark.render
+def test_an_appended_coat_renders_the_same_in_the_new_file(tmp_path):
+    import bpy
+    from helpers import render_image
+    for o in list(bpy.data.objects):
+        if o.type == "MESH":
+            bpy.data.objects.remove(o)
+    s = sphere(16, 8, name="Source")
+    fur = add_fur(s, preset="bear", shells=8, auto_shells=False)
+    name = fur.name
+    here = render_image(bpy.context.scene, size=48, samples=1)
+    path = tmp_path / "source.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    fresh_file(empty=False)   # the same camera and light, no Pelt datablocks
+    for o in list(bpy.data.objects):
+        if o.type == "MESH":
+            bpy.data.objects.remove(o)
+    with bpy.data.libraries.load(str(path), link=False) as (src, dst):
+        dst.objects = ["Source", name]
+    for obj in dst.objects:
+        bpy.context.scene.collection.objects.link(obj)
+    there = render_image(bpy.context.scene, size=48, samples=1)
+    assert (here[..., 3] > 0.5).mean() > 0.2                     # the coat is in the picture
+    assert np.abs(there - here).mean() < 0.01
+
+
+def test_add_fur_and_bake_textures_clicked_in_the_ui_bake_in_steps(blender):
+    # A click runs the operators' invoke, which background mode never calls (no event): what invoke
+    # calls is tested here, F.create(defer=True) and a forced live request.
+    import bpy
+    s = sphere(8, 4, name="Clicked")
+    fur = F.create(bpy.context, s, preset="bear", overrides={"resolution": 32}, defer=True)
+    assert fur is not None and not fur.pelt.shell_images and L.busy()   # the coat is there, its bake to come
+    steps = 0
+    while L.busy():
+        L.step(now=float("inf"))
+        steps += 1
+    assert steps >= 6 and fur.pelt.shell_images and len(evaluated(fur).vertices) > 0
+    F.WORK.clear()
+    L.request(fur, delay=0.0, force=True)
+    assert F.WORK["textures"] == 0
+    L.flush()
+    assert F.WORK["textures"] == 1 and F.WORK["lut"] == 1   # forced: everything again
+    ops = blender.addon.operators
+    assert "invoke" in vars(ops.PELT_OT_add_fur) and "invoke" in vars(ops.PELT_OT_bake_textures)
+
+
+def test_undo_and_redo_of_add_and_remove_leave_a_whole_coat():
+    import bpy
+    s = sphere(8, 4, name="Steps")
+    bpy.ops.ed.undo_push(message="sphere")
+    before = everything()
+    fur = add_fur(s)
+    pixels_then = shell_pixels(fur)
+    bpy.ops.ed.undo_push(message="add fur")
+    assert bpy.ops.ed.undo() == {"FINISHED"}
+    assert F.coat_of(bpy.data.objects["Steps"]) is None and everything() == before
+    assert bpy.ops.ed.redo() == {"FINISHED"}
+    fur = F.coat_of(bpy.data.objects["Steps"])
+    assert fur is not None and np.array_equal(shell_pixels(fur), pixels_then) and len(evaluated(fur).vertices) > 0
+    activate(fur)
+    assert bpy.ops.pelt.remove_fur() == {"FINISHED"}
+    bpy.ops.ed.undo_push(message="remove fur")
+    assert bpy.ops.ed.undo() == {"FINISHED"}
+    fur = F.coat_of(bpy.data.objects["Steps"])
+    assert fur is not None and np.array_equal(shell_pixels(fur), pixels_then) and len(evaluated(fur).vertices) > 0
