@@ -517,12 +517,16 @@ def sync_geometry(fur):
         "Comb Map": s.comb_map, "Camera Culling": s.camera_culling, "Cull Margin": s.cull_margin,
         "Motion": bool(MO.parts_of(s)),
     }
+    have = mod.node_group.interface.items_tree   # a file from an older Pelt may lack the newest inputs
     for name, value in values.items():
-        G.set_input(mod, name, value)
+        if name in have:
+            G.set_input(mod, name, value)
     proxy = s.shadow_proxy.modifiers.get(PROXY_MODIFIER) if s.shadow_proxy is not None else None
     if proxy is not None and proxy.node_group is not None:   # the proxy stands for the whole coat: never culled
+        have = proxy.node_group.interface.items_tree
         for name, value in dict(values, **{"Camera Culling": False, "Motion": False, "Material": s.shadow_material}).items():
-            G.set_input(proxy, name, value)
+            if name in have:
+                G.set_input(proxy, name, value)
         s.shadow_proxy.update_tag()
     motion = fur.modifiers.get(MO.MODIFIER)
     if motion is not None and motion.node_group is not None:
@@ -548,6 +552,10 @@ def sync_motion(fur):
             s.motion_baked = False
             _drop_motion_groups()
     else:
+        wrapper = fur.modifiers.get("Pelt")
+        if wrapper is not None and wrapper.node_group is not None and "Motion" not in wrapper.node_group.interface.items_tree:
+            s.material_key = ""   # a coat from before motion: its group is rebuilt on today's core
+            build(bpy.context, fur)
         group = MO.motion_group(parts)
         if mod is None:
             mod = fur.modifiers.new(MO.MODIFIER, "NODES")   # after "Pelt": it moves the coat Pelt built

@@ -28,7 +28,7 @@ from . import geometry as G
 MODIFIER = "Pelt Motion"
 TAG = "pelt_motion_parts"     # ID property of a motion group: the parts it has, e.g. "droop,inertia"
 VERSION_TAG = "pelt_motion_version"
-VERSION = 1
+VERSION = 2
 PARTS = ("droop", "wind", "inertia")
 
 # (name, socket type, default, socket properties); the coat's settings (props.py) mirror them
@@ -152,8 +152,9 @@ def _build(t, parts):
         tip = t.vmath("ADD", tip, t.vmath("SCALE", blow, scale=t.math("MULTIPLY", I["Wind"], at("pelt_m_limit", "FLOAT"))))
     points = G._store(t, points, "pelt_m_tip", tip, "FLOAT_VECTOR", "POINT")
     if "inertia" in parts:
-        points = _inertia(t, I, points)
-        lag = t.vmath("SCALE", at("pelt_m_offset"), scale=I["Inertia"])
+        state = _inertia(t, I, points)
+        offset = G._sample(t, state, at("pelt_m_offset"), t.node("GeometryNodeInputIndex").outputs[0], "FLOAT_VECTOR")
+        lag = t.vmath("SCALE", offset, scale=I["Inertia"])
         points = G._store(t, points, "pelt_m_tip", t.vmath("ADD", at("pelt_m_tip"), lag), "FLOAT_VECTOR", "POINT")
     # never further than the fur's height from where the still coat has it
     tip = at("pelt_m_tip")
@@ -224,6 +225,7 @@ def _inertia(t, I, points):
     step = G._store(t, points, "pelt_m_offset", o, "FLOAT_VECTOR", "POINT")
     step = G._store(t, step, "pelt_m_velocity", v, "FLOAT_VECTOR", "POINT")
     state = G._switch(t, "GEOMETRY", restart, step, start)
-    state = G._remove(t, state, ("pelt_m_tip",))
+    # the state (what a bake stores): per surface point its offset, velocity and rest place, nothing else
+    state = G._remove(t, state, ("pelt_m_tip", "pelt_m_limit", "pelt_m_normal", "pelt_m_reach"))
     t.link(state, sim_out.inputs["Geometry"])
     return sim_out.outputs["Geometry"]

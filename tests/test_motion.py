@@ -121,6 +121,22 @@ def test_droop_bends_the_tips_down_along_the_skin_roots_stay_and_the_sheen_follo
     assert stiff < 0.5 * soft
 
 
+def test_droop_and_wind_add_to_inertia_and_the_state_holds_only_the_springs():
+    import bpy
+    s, fur = furry(droop=1.0)
+    twin, still = still_twin(s)
+    droop_only = positions(evaluated(fur)) - positions(evaluated(still))
+    fur.pelt.motion_inertia = 1.0                  # a still surface: no lag, the droop stays
+    np.testing.assert_allclose(positions(evaluated(fur)) - positions(evaluated(still)), droop_only, atol=1e-6)
+    tree = fur.modifiers[MO.MODIFIER].node_group
+    out = next(n for n in tree.nodes if n.bl_idname == "GeometryNodeSimulationOutput")
+    names, node = set(), out.inputs["Geometry"].links[0].from_node
+    while node.bl_idname == "GeometryNodeRemoveAttribute":   # what the state drops before it is stored
+        names.add(node.inputs["Name"].default_value)
+        node = node.inputs["Geometry"].links[0].from_node
+    assert {"pelt_m_tip", "pelt_m_limit", "pelt_m_normal", "pelt_m_reach"} <= names
+
+
 def test_wind_moves_neighbours_together_and_changes_over_time():
     import bpy
     s, fur = furry(wind=1.0)
@@ -281,6 +297,7 @@ def test_a_baked_frame_renders_alone_without_pelt_as_it_played(tmp_path):
     activate(fur)
     assert bpy.ops.pelt.bake_motion() == {"FINISHED"} and fur.pelt.motion_baked
     scene.frame_set(10)
+    played = positions(evaluated(fur)).copy()
     here = render_image(scene, size=48, samples=1)
     scene.render.image_settings.file_format = "PNG"
     bpy.ops.wm.save_mainfile()
@@ -297,6 +314,13 @@ def test_a_baked_frame_renders_alone_without_pelt_as_it_played(tmp_path):
     there = there.reshape(48, 48, 4)
     assert (here[..., 3] > 0.5).mean() > 0.1
     assert np.abs(there - here).mean() < 0.01
+    # and the coat itself, vertex for vertex: the lag of the played frame, not a fresh start
+    r = subprocess.run([sys.executable, "-c", EVALUATE_WITHOUT_PELT, str(farm / "baked.blend"), fur.name, str(tmp_path / "farm.npy")],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    np.testing.assert_allclose(np.load(tmp_path / "farm.npy"), played, atol=1e-5)
+    twin, still = still_twin(s)
+    assert np.abs(played - positions(evaluated(still))).max() > 0.05
 
 
 def test_bake_to_mesh_keeps_the_moved_coat_and_drops_the_motion_modifier():
@@ -344,3 +368,14 @@ def test_an_unbaked_frame_evaluated_alone_shows_no_inertia_as_the_panel_warns(tm
     assert r.returncode == 0, r.stderr[-2000:]
     alone = np.load(out)
     np.testing.assert_allclose(alone, rest, atol=1e-5)   # the simulation started afresh at frame 10
+
+
+def test_a_coat_from_before_motion_gets_todays_group_when_it_asks_for_motion():
+    s, fur = furry()
+    wrapper = fur.modifiers["Pelt"].node_group
+    wrapper.interface.remove(wrapper.interface.items_tree["Motion"])   # as in a file from an older Pelt
+    fur.pelt.height = 0.15                                              # its settings still work
+    assert len(evaluated(fur).vertices) > 0
+    fur.pelt.motion_droop = 1.0
+    assert "Motion" in fur.modifiers["Pelt"].node_group.interface.items_tree
+    assert A.VERTEX in evaluated(fur).attributes and [m.name for m in fur.modifiers] == ["Pelt", MO.MODIFIER]
