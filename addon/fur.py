@@ -59,6 +59,14 @@ def coat_of(surface):
     return next((o for o in all_coats() if o.pelt.surface == surface), None)
 
 
+def active_coat(context):
+    """The active coat: the active object if it is one, else the coat growing on it."""
+    obj = context.active_object
+    if obj is None:
+        return None
+    return obj if is_coat(obj) else coat_of(obj)
+
+
 def check_surface(obj):
     if obj is None:
         raise PeltError("Select a mesh object to grow fur on")
@@ -71,6 +79,15 @@ def check_surface(obj):
     if obj.library is not None:
         raise PeltError(f"'{obj.name}' is linked from '{obj.library.filepath}' and cannot be changed here: make a "
                         f"library override of it (Object > Library Override > Make) and add fur to that")
+
+
+def check_texture_memory(params, what="these textures"):
+    """Refuse, before anything is made, textures over the memory limit (PeltError with the estimate)."""
+    from .. import furgen
+    need = furgen.estimate_bytes(params)
+    if need > params.memory_limit:
+        raise PeltError(f"{what} need about {need / 2**20:.0f} MiB, over the "
+                        f"{params.memory_limit / 2**20:.0f} MiB limit; lower the resolution, slices or density")
 
 
 def estimate(surface, shells: int, fins: bool) -> int:
@@ -102,11 +119,17 @@ def uv_scale(surface, uv_map: str, tile_size: float) -> float:
     return density / tile_size if density > 0 else 1.0 / tile_size
 
 
+def stored_params(settings) -> "furgen.FurParams":  # noqa: F821
+    """The preset parameters a coat was made from (its ``params_json``, else its Preset)."""
+    from .. import furgen
+    return furgen.FurParams.from_json(json.loads(settings.params_json)) if settings.params_json else furgen.PRESETS[settings.preset]
+
+
 def params_of(settings) -> "furgen.FurParams":  # noqa: F821
     """The coat's FurGen parameters from its settings (ValueError, naming the parameter, if one is bad)."""
     from .. import furgen
 
-    base = furgen.FurParams.from_json(json.loads(settings.params_json)) if settings.params_json else furgen.PRESETS[settings.preset]
+    base = stored_params(settings)
     strands = SP.params(settings) if settings.strand_settings else {}
     if settings.strand_settings:
         strands["color_variation"] = settings.color_variation
@@ -251,23 +274,14 @@ PIXELS = {}   # image session id -> the texture or lookup key its pixels were ba
 WORK = Counter()   # what the builds actually redid, by kind: tests count it ("textures", "lut", "materials", "geometry")
 
 
-def _scaled(steps, low, high):
-    """Pass on a generator's progress mapped into [low, high]; its return value."""
-    while True:
-        try:
-            yield low + (high - low) * next(steps)
-        except StopIteration as done:
-            return done.value
-
-
 def _textures_current(fur, key) -> bool:
     s = fur.pelt
     return s.texture_key == key and s.color_image is not None and s.fin_image is not None and len(s.shell_images) > 0
 
 
 def _texture_steps(fur, params, key):
-    """Generate and bake the coat's textures, yielding between the two halves (each under a second at
-    the bear preset here). Returns the FurGen textures, or None when a donor's were taken."""
+    """Generate the coat's textures in FurGen's steps, then write them into its images. Returns the
+    FurGen textures, or None when a donor's were taken."""
     from .. import furgen
 
     s = fur.pelt
@@ -275,7 +289,7 @@ def _texture_steps(fur, params, key):
     if donor is not None:
         _copy_textures(fur, donor)
         return None
-    tex = yield from _scaled(furgen.generate_steps(params, rng=s.seed), 0.05, 0.45)
+    tex = yield from furgen.scaled(furgen.generate_steps(params, rng=s.seed), 0.05, 0.45)
     mine = textures_of(fur)
     existing = None if any(_shared(fur, im) for im in mine) else {
         "shells": [r.image for r in s.shell_images], "fin": s.fin_image, "color": s.color_image}
@@ -384,14 +398,9 @@ def build_steps(context, fur, force=False):
     A generator yielding progress in [0, 1] between steps (the live rebake runs one step a timer tick);
     it checks every setting before it changes anything, and returns the FurGen textures if it made any.
     ``force`` rebakes everything (Bake Textures)."""
-    from .. import furgen
-
     s = fur.pelt
     params = params_of(s)   # ValueError names a bad setting: nothing has changed yet
-    need = furgen.estimate_bytes(params)
-    if need > params.memory_limit:
-        raise PeltError(f"these textures need about {need / 2**20:.0f} MiB, over the {params.memory_limit / 2**20:.0f} MiB "
-                        f"limit; lower the resolution, slices or density")
+    check_texture_memory(params)
     if force:
         s.texture_key = s.lut_key = s.material_key = ""
     yield 0.05
@@ -420,13 +429,8 @@ def build_steps(context, fur, force=False):
 
 def build(context, fur, progress=None, force=False):
     """Run :func:`build_steps` to the end at once; returns the FurGen textures if it made any."""
-    step = progress or (lambda _v: None)
-    steps = build_steps(context, fur, force=force)
-    while True:
-        try:
-            step(next(steps))
-        except StopIteration as done:
-            return done.value
+    from .. import furgen
+    return furgen.run_steps(build_steps(context, fur, force=force), progress)
 
 
 def _own_materials(fur):
@@ -517,25 +521,14 @@ def sync_geometry(fur):
         "Comb Map": s.comb_map, "Camera Culling": s.camera_culling, "Cull Margin": s.cull_margin,
         "Motion": bool(MO.parts_of(s)),
     }
-    have = mod.node_group.interface.items_tree   # a file from an older Pelt may lack the newest inputs
-    for name, value in values.items():
-        if name in have:
-            G.set_input(mod, name, value)
+    G.set_inputs(mod, values)
     proxy = s.shadow_proxy.modifiers.get(PROXY_MODIFIER) if s.shadow_proxy is not None else None
     if proxy is not None and proxy.node_group is not None:   # the proxy stands for the whole coat: never culled
-        have = proxy.node_group.interface.items_tree
-        for name, value in dict(values, **{"Camera Culling": False, "Motion": False, "Material": s.shadow_material}).items():
-            if name in have:
-                G.set_input(proxy, name, value)
+        G.set_inputs(proxy, dict(values, **{"Camera Culling": False, "Motion": False, "Material": s.shadow_material}))
         s.shadow_proxy.update_tag()
     motion = fur.modifiers.get(MO.MODIFIER)
     if motion is not None and motion.node_group is not None:
-        for name, value in {"Surface": s.surface, "Height": s.height, "Length Map": s.length_map,
-                            "Stiffness": s.motion_stiffness, "Droop": s.motion_droop, "Gravity": tuple(s.motion_gravity),
-                            "Wind": s.motion_wind, "Wind Direction": tuple(s.motion_wind_direction),
-                            "Gust Size": s.motion_gust_size, "Gust Speed": s.motion_gust_speed,
-                            "Inertia": s.motion_inertia, "Spring": s.motion_spring, "Damping": s.motion_damping}.items():
-            G.set_input(motion, name, value)
+        G.set_inputs(motion, MO.input_values(s))
     check_cycles_bounces(bpy.context.scene, fur)   # more shells may need more transparent bounces
     fur.update_tag()
 
@@ -573,15 +566,14 @@ def bake_motion(context, fur, free=False):
     mod = fur.modifiers.get(MO.MODIFIER)
     if mod is None or "inertia" not in MO.parts_of(fur.pelt):
         raise PeltError(f"'{fur.name}' has no inertia to bake (droop and wind follow the frame: they need no bake)")
+    if not free and not bpy.data.filepath:
+        raise PeltError("save the file first: the motion bake is packed into the saved .blend")
+    if not free:
+        mod.bake_target = "PACKED"
+    op = bpy.ops.object.geometry_node_bake_delete_single if free else bpy.ops.object.geometry_node_bake_single
     with context.temp_override(object=fur, active_object=fur, selected_objects=[fur], selected_editable_objects=[fur]):
         for bake in mod.bakes:
-            if free:
-                bpy.ops.object.geometry_node_bake_delete_single(session_uid=fur.session_uid, modifier_name=mod.name, bake_id=bake.bake_id)
-            else:
-                if not bpy.data.filepath:
-                    raise PeltError("save the file first: the motion bake is packed into the saved .blend")
-                mod.bake_target = "PACKED"
-                bpy.ops.object.geometry_node_bake_single(session_uid=fur.session_uid, modifier_name=mod.name, bake_id=bake.bake_id)
+            op(session_uid=fur.session_uid, modifier_name=mod.name, bake_id=bake.bake_id)
     fur.pelt.motion_baked = not free
     scene = context.scene
     return scene.frame_end - scene.frame_start + 1
@@ -804,9 +796,7 @@ def plan(surface, *, preset="bear", overrides=None, vertex_limit=DEFAULT_VERTEX_
     if need > vertex_limit:
         raise PeltError(f"this coat would have about {need:,} vertices ({worst} shells on {len(surface.data.vertices):,} "
                         f"vertices plus fins), over the limit of {vertex_limit:,}; use fewer shells or a lighter mesh")
-    if furgen.estimate_bytes(params) > params.memory_limit:
-        raise PeltError(f"these textures need about {furgen.estimate_bytes(params) / 2**20:.0f} MiB, over the "
-                        f"{params.memory_limit / 2**20:.0f} MiB limit; lower the resolution, slices or density")
+    check_texture_memory(params)
     return base, params
 
 
@@ -874,9 +864,8 @@ def _take_preset(s, base, params, overrides):
 def adopt_strands(fur):
     """A coat from before the per-strand settings: write them from the parameters it stored (no rebake:
     they describe the very textures it has)."""
-    from .. import furgen
     s = fur.pelt
-    base = furgen.FurParams.from_json(json.loads(s.params_json)) if s.params_json else furgen.PRESETS[s.preset]
+    base = stored_params(s)
     with quiet(fur):
         SP.write(s, base, fur.name)
         s.color_variation = base.color_variation
@@ -918,10 +907,7 @@ def apply_preset(context, fur, params=None, look=None, label="", defer=False):
     from .. import furgen
     s = fur.pelt
     params = params or furgen.PRESETS[s.preset]
-    need = furgen.estimate_bytes(params)
-    if need > params.memory_limit:
-        raise PeltError(f"preset '{label or s.preset}' needs about {need / 2**20:.0f} MiB of textures, over the "
-                        f"{params.memory_limit / 2**20:.0f} MiB limit")
+    check_texture_memory(params, f"the textures of preset '{label or s.preset}'")
     with quiet(fur):
         _take_preset(s, params, params, {})
         for key, value in (look or {}).items():

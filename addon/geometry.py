@@ -565,6 +565,15 @@ def set_input(modifier, name, value):
     modifier[item.identifier] = value
 
 
+def set_inputs(modifier, values: dict):
+    """Set the modifier inputs its group has, by interface name (a group from an older Pelt, in an
+    older file, may lack the newest)."""
+    have = modifier.node_group.interface.items_tree
+    for name, value in values.items():
+        if name in have:
+            modifier[have[name].identifier] = value
+
+
 @contextmanager
 def measuring(furs):
     """While inside, each coat of ``furs`` outputs only its measured skin (its Measure input): the

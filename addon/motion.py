@@ -49,6 +49,22 @@ INPUTS = [
 ]
 
 
+SETTINGS = {   # modifier input -> the coat's setting it comes from (props.py's motion_* settings)
+    "Stiffness": "motion_stiffness", "Droop": "motion_droop", "Gravity": "motion_gravity", "Wind": "motion_wind",
+    "Wind Direction": "motion_wind_direction", "Gust Size": "motion_gust_size", "Gust Speed": "motion_gust_speed",
+    "Inertia": "motion_inertia", "Spring": "motion_spring", "Damping": "motion_damping",
+}
+
+
+def input_values(settings) -> dict:
+    """The motion modifier's inputs from a coat's settings."""
+    values = {"Surface": settings.surface, "Height": settings.height, "Length Map": settings.length_map}
+    for name, key in SETTINGS.items():
+        value = getattr(settings, key)
+        values[name] = tuple(value) if name in ("Gravity", "Wind Direction") else value
+    return values
+
+
 def parts_of(settings) -> tuple:
     """The motion parts a coat's settings ask for (empty: no motion modifier at all)."""
     on = {"droop": settings.motion_droop > 0.0, "wind": settings.motion_wind > 0.0, "inertia": settings.motion_inertia > 0.0}

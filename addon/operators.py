@@ -19,14 +19,7 @@ def _prefs(context):
     return addon.preferences if addon else None
 
 
-def _coat(context):
-    """The active coat: the active object if it is one, else the coat growing on it."""
-    obj = context.active_object
-    if obj is None:
-        return None
-    if F.is_coat(obj):
-        return obj
-    return F.coat_of(obj)
+_coat = F.active_coat
 
 
 class _Progress:
@@ -289,17 +282,21 @@ def _enter(context, surface, mode):
     bpy.ops.object.mode_set(mode=mode)
 
 
-class PELT_OT_paint_comb(_OnCoat, bpy.types.Operator):
-    """Paint the hair direction: make the surface's comb map (a colour on face corners holding the
-    direction in UV space, started from the Comb Angle) and switch to Vertex Paint"""
-
-    bl_idname = "pelt.paint_comb"
-    bl_label = "Paint Comb"
+class _Grooming(_OnCoat):
+    """Operators that switch the active coat's surface to a paint mode."""
 
     @classmethod
     def poll(cls, context):
         fur, surface = _surface_of(context)
         return surface is not None and surface.type == "MESH" and context.mode in ("OBJECT", "PAINT_VERTEX", "PAINT_WEIGHT")
+
+
+class PELT_OT_paint_comb(_Grooming, bpy.types.Operator):
+    """Paint the hair direction: make the surface's comb map (a colour on face corners holding the
+    direction in UV space, started from the Comb Angle) and switch to Vertex Paint"""
+
+    bl_idname = "pelt.paint_comb"
+    bl_label = "Paint Comb"
 
     def execute(self, context):
         fur, surface = _surface_of(context)
@@ -316,14 +313,9 @@ class PELT_OT_paint_comb(_OnCoat, bpy.types.Operator):
         return {"FINISHED"}
 
 
-class _PaintWeights(_OnCoat):
+class _PaintWeights(_Grooming):
     setting = ""
     group_name = ""
-
-    @classmethod
-    def poll(cls, context):
-        fur, surface = _surface_of(context)
-        return surface is not None and surface.type == "MESH" and context.mode in ("OBJECT", "PAINT_VERTEX", "PAINT_WEIGHT")
 
     def execute(self, context):
         fur, surface = _surface_of(context)

@@ -8,11 +8,7 @@ from . import presets as P
 from . import strand_props as SP
 
 
-def _coat(context):
-    obj = context.active_object
-    if obj is None:
-        return None
-    return obj if F.is_coat(obj) else F.coat_of(obj)
+_coat = F.active_coat
 
 
 class PELT_MT_presets(bpy.types.Menu):

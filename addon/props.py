@@ -26,10 +26,22 @@ def _presets(_self, _context):
     return _PRESET_ITEMS
 
 
-def _geometry(self, _context):
-    from . import fur
-    if fur.listening(self.id_data):
-        fur.sync_geometry(self.id_data)
+def _calls(action):
+    """An update callback that runs ``fur.<action>(coat)`` when the coat is listening (not while Pelt
+    writes its settings in bulk)."""
+    def update(self, _context):
+        from . import fur
+        if fur.listening(self.id_data):
+            getattr(fur, action)(self.id_data)
+    return update
+
+
+_geometry = _calls("sync_geometry")
+_textures = _calls("strands_changed")
+_tile = _calls("tile_changed")
+_motion = _calls("sync_motion")
+_shadows = _calls("sync_shadows")
+_materials = _calls("sync_materials")
 
 
 def _shot(self, context):
@@ -46,36 +58,6 @@ def _preset(self, context):
             fur.apply_preset(context, self.id_data, defer=True)
         except ValueError as e:
             self.bake_error = str(e)
-
-
-def _textures(self, _context):
-    from . import fur
-    if fur.listening(self.id_data):
-        fur.strands_changed(self.id_data)
-
-
-def _tile(self, _context):
-    from . import fur
-    if fur.listening(self.id_data):
-        fur.tile_changed(self.id_data)
-
-
-def _motion(self, _context):
-    from . import fur
-    if fur.listening(self.id_data):
-        fur.sync_motion(self.id_data)
-
-
-def _shadows(self, _context):
-    from . import fur
-    if fur.listening(self.id_data):
-        fur.sync_shadows(self.id_data)
-
-
-def _materials(self, context):
-    from . import fur
-    if fur.listening(self.id_data):
-        fur.sync_materials(self.id_data)
 
 
 def _shininess(self, context):

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .params import SPECS, FurParams
+from .steps import run_steps, scaled
 from .strands import Strands, _take, place_strands
 
 __all__ = ["FurTextures", "generate", "generate_steps", "estimate_bytes", "shell_heights", "fin_height_texels"]
@@ -189,16 +190,7 @@ def _resolve(cov, wm, wmt, params: FurParams, fallback_t, out):
 
 
 def _rasterise_shells(strands: Strands, params: FurParams):
-    return _drain(_shell_steps(strands, params))
-
-
-def _drain(steps):
-    """Run a generator of progress steps to its end; its return value."""
-    while True:
-        try:
-            next(steps)
-        except StopIteration as done:
-            return done.value
+    return run_steps(_shell_steps(strands, params))
 
 
 def _shell_steps(strands: Strands, params: FurParams):
@@ -321,7 +313,7 @@ def generate(params: FurParams, rng=None) -> FurTextures:
     ValueError
         If the output would exceed ``params.memory_limit`` (checked before anything is allocated).
     """
-    return _drain(generate_steps(params, rng))
+    return run_steps(generate_steps(params, rng))
 
 
 def generate_steps(params: FurParams, rng=None):
@@ -333,13 +325,7 @@ def generate_steps(params: FurParams, rng=None):
     _check_memory(params)
     strands = place_strands(params, rng)
     yield 0.1
-    shells = _shell_steps(strands, params)
-    while True:
-        try:
-            yield 0.1 + 0.75 * next(shells)
-        except StopIteration as done:
-            shells, color = done.value
-            break
+    shells, color = yield from scaled(_shell_steps(strands, params), 0.1, 0.85)
     fin = _rasterise_fin(strands, params)
     yield 0.95
     lut = anisotropic_lut(size=params.lut_size, shininess=params.shininess)

@@ -65,14 +65,9 @@ def key_location(obj, frames_and_places, constant=False):
     for frame, place in frames_and_places:
         obj.location = place
         obj.keyframe_insert("location", frame=frame)
-    if constant:
-        for fc in _fcurves(obj):
-            for k in fc.keyframe_points:
-                k.interpolation = "CONSTANT"
-    else:
-        for fc in _fcurves(obj):
-            for k in fc.keyframe_points:
-                k.interpolation = "LINEAR"
+    for fc in _fcurves(obj):
+        for k in fc.keyframe_points:
+            k.interpolation = "CONSTANT" if constant else "LINEAR"
 
 
 def _fcurves(obj):
@@ -90,7 +85,6 @@ def test_no_motion_costs_nothing_and_the_modifier_comes_and_goes_with_the_settin
     assert [m.name for m in fur.modifiers] == ["Pelt"] and A.VERTEX not in evaluated(fur).attributes
     fur.pelt.motion_droop = 0.5
     assert [m.name for m in fur.modifiers] == ["Pelt", MO.MODIFIER] and A.VERTEX in evaluated(fur).attributes
-    assert "Simulation" not in {n.bl_idname.replace("GeometryNode", "")[:10] for n in fur.modifiers[MO.MODIFIER].node_group.nodes}
     assert not any(n.bl_idname in ("GeometryNodeSimulationInput", "GeometryNodeInputSceneTime")
                    for n in fur.modifiers[MO.MODIFIER].node_group.nodes)   # droop alone does not re-evaluate per frame
     fur.pelt.motion_inertia = 0.5
@@ -242,7 +236,6 @@ def test_a_changed_vertex_count_restarts_the_motion_with_a_warning():
     assert np.isfinite(positions(me)).all()
     warnings = [w.message for w in fur.modifiers[MO.MODIFIER].node_warnings]
     assert any("vertex count changed" in m for m in warnings), warnings
-    twin, still = still_twin(s)   # the twin shares the mesh, not the new modifier: compare on a fresh frame
     scene.frame_set(6)
     assert np.isfinite(positions(evaluated(fur))).all()
 
