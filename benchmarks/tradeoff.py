@@ -19,6 +19,18 @@ SSIM of luminance downsampled 2x, the mean colour difference on fur pixels and t
 alpha (> 0.5, outside the bare skin; the ground is opaque, so the fringe is measured against the sky);
 times as ratios to the curves' render in the same run.
 
+The fringe twice: at the run's samples against EEVEE's curves (``fringe_iou``), and resolved
+(``fringe_iou_16``): the coat in EEVEE and the curves in Cycles, both at 16 samples, the bare skin
+from Cycles at 16. At one sample EEVEE draws each sub-pixel strand into a pixel or not, so two seeds of
+the very same curves agree only about 0.78 there; Cycles' 16-sample coverage of them agrees about 0.97
+(``ceiling`` rows), which is what lets the resolved figure measure the silhouette rather than the
+aliasing. EEVEE's curves at 16 samples would cost 16 times their one-sample render (measured: linear
+in samples), hours a frame on the bear here.
+
+    python benchmarks/tradeoff.py --fringe          only the resolved fringe: the bear's main and grazing
+                                                    cameras, a few configurations, no EEVEE curves
+    python benchmarks/tradeoff.py --curve-samples   only EEVEE's curves at 1 and 4 samples (seconds)
+
 Writes DIR/tradeoff.csv, DIR/tradeoff.md and DIR/tradeoff.png (SSIM against render-time ratio, the
 Pareto front marked). Every figure is from the software renderer this machine has.
 """
@@ -42,7 +54,9 @@ from benchmarks import metrics  # noqa: E402
 from benchmarks.engines import EEVEE, render  # noqa: E402
 
 FIELDS = ["camera", "config", "vertices", "textures", "texture_mib", "materials", "eval_s", "first_render_s",
-          "render_s", "render_ratio", "ssim", "ssim_cycles", "ssim_full_coat", "colour_diff", "fringe_iou"]
+          "render_s", "render_ratio", "ssim", "ssim_cycles", "ssim_full_coat", "colour_diff", "fringe_iou",
+          "fringe_iou_16"]
+FRINGE_SAMPLES = 16   # enough for coverage, not aliasing, in both engines (the ceiling rows show it)
 
 
 def sphere_scene(pelt, density):
@@ -71,6 +85,23 @@ def aim(cam, location, target):
     from mathutils import Vector
     cam.location = location
     cam.rotation_euler = (Vector(target) - Vector(location)).to_track_quat("-Z", "Y").to_euler()
+
+
+def reference_curves(pelt, scene, fur, segments):
+    """The coat's strands as curves (the reference) and a second seed of them (its ceiling, hidden),
+    both casting shadows as the coat does by default, drawn at their true width."""
+    bpy.context.view_layer.objects.active = fur
+    assert bpy.ops.pelt.convert_to_curves(segments=segments) == {"FINISHED"}
+    curves = bpy.data.objects[f"{fur.name} Curves"]
+    other, _ = pelt.addon.curves.convert(bpy.context, fur, segments=segments, seed=fur.pelt.seed + 1,
+                                         name=f"{fur.name} Curves (seed 2)")
+    for c in (curves, other):
+        c.visible_shadow = True
+    # EEVEE's default curve shape (Strand) draws every curve about a pixel wide whatever its radius;
+    # Strip draws the true width, as Cycles does: the reference is the strands as they are
+    scene.render.hair_type = "STRIP"
+    other.hide_render = True
+    return curves, other
 
 
 def cost(pelt, fur):
@@ -114,8 +145,30 @@ def compare(img, ref, body):
     fur_px = (img[..., 3] > 0.5) & (ref[..., 3] > 0.5)
     a, b = metrics.masked_mean(img, fur_px), metrics.masked_mean(ref, fur_px)
     colour = float(np.max(np.abs(a - b) / np.maximum(b, 1e-6)))
-    iou = metrics.iou((img[..., 3] > 0.5) & ~body, (ref[..., 3] > 0.5) & ~body)
-    return ssim, colour, iou
+    return ssim, colour, fringe_iou(img, ref, body)
+
+
+def fringe_iou(img, ref, body):
+    """IoU of the alpha > 0.5 outside the bare skin ``body``."""
+    return metrics.iou((img[..., 3] > 0.5) & ~body, (ref[..., 3] > 0.5) & ~body)
+
+
+def resolved_fringe(scene, size, curves, other, fur):
+    """The fringe's references at FRINGE_SAMPLES in Cycles: (the curves, the bare skin, the seed-2
+    ceiling's IoU). Leaves the coat and both curves hidden."""
+    def alone(*shown):
+        for obj in (fur, curves, other):
+            obj.hide_render = obj not in shown
+        return render(scene, size, FRINGE_SAMPLES, "CYCLES")[0]
+    ref, body, twin = alone(curves), alone()[..., 3] > 0.5, alone(other)
+    fur.hide_render = other.hide_render = True
+    return ref, body, fringe_iou(twin, ref, body)
+
+
+def coat_fringe(scene, size, fringe):
+    """The visible coat's resolved fringe IoU against ``fringe`` (resolved_fringe's answer)."""
+    ref, body, _ = fringe
+    return fringe_iou(render(scene, size, FRINGE_SAMPLES, EEVEE)[0], ref, body)
 
 
 BASE = {"auto_shells": True, "fins": True, "silhouette_fins": False, "shadows": "PROXY", "culling": False}
@@ -165,6 +218,10 @@ def main(argv=None):
     ap.add_argument("--images", type=Path, default=None, help="also save every render here as PNG")
     ap.add_argument("--lod", type=int, default=0, metavar="PX",
                     help="only Auto against the full coat (64 shells) at the main and far cameras, PX pixels, no curves")
+    ap.add_argument("--curve-samples", action="store_true",
+                    help="only how EEVEE's curves render time grows with samples (the quick sphere at 5000 hairs per unit area, 128 px)")
+    ap.add_argument("--fringe", action="store_true",
+                    help="only the resolved fringe IoU on the bear (main and grazing cameras, a few configurations, no EEVEE curves)")
     args = ap.parse_args(argv)
     size = args.size or (48 if args.quick else 128)
     samples = args.samples or (1 if args.quick else 2)
@@ -174,20 +231,14 @@ def main(argv=None):
     pelt = install()
     if args.lod:
         return level_of_detail(pelt, args.lod, samples)
+    if args.fringe:
+        return fringe_only(pelt, size, args.out)
+    if args.curve_samples:
+        return curve_samples(pelt)
     scene, skin, fur, cameras = sphere_scene(pelt, args.density) if args.quick else bear_scene(pelt, size)
     scene.render.film_transparent = True
     resolution, slices = fur.pelt.resolution, fur.pelt.slices
-    bpy.context.view_layer.objects.active = fur
-    assert bpy.ops.pelt.convert_to_curves(segments=6 if args.quick else 8) == {"FINISHED"}
-    curves = bpy.data.objects[f"{fur.name} Curves"]
-    other, _ = pelt.addon.curves.convert(bpy.context, fur, segments=6 if args.quick else 8, seed=fur.pelt.seed + 1,
-                                         name=f"{fur.name} Curves (seed 2)")
-    for c in (curves, other):
-        c.visible_shadow = True   # the curves cast shadows, as the coat does by default
-    # EEVEE's default curve shape (Strand) draws every curve about a pixel wide whatever its radius;
-    # Strip draws the true width, as Cycles does: the reference is the strands as they are
-    scene.render.hair_type = "STRIP"
-    other.hide_render = True
+    curves, other = reference_curves(pelt, scene, fur, segments=6 if args.quick else 8)
     rows = []
     if args.quick:
         cameras.pop("grazing")
@@ -208,17 +259,18 @@ def main(argv=None):
             ceiling = render(scene, size, samples, EEVEE)[0]
             other.hide_render = True
             ssim_ceiling, _, iou_ceiling = compare(ceiling, ref, body)
+        fringe = resolved_fringe(scene, size, curves, other, fur)
         rows.append({"camera": cam_name, "config": "curves (EEVEE)", "vertices": n_curve_pts, "eval_s": t_eval,
                      "first_render_s": ref_first, "render_s": ref_later, "render_ratio": 1.0,
                      "ssim": 1.0, "ssim_cycles": compare(ref, ref_cycles, body)[0], "colour_diff": 0.0, "fringe_iou": 1.0})
-        if cam_name == "main":
-            rows.append({"camera": cam_name, "config": "curves, seed 2 (ceiling)", "vertices": n_curve_pts,
-                         "ssim": ssim_ceiling, "fringe_iou": iou_ceiling})
+        rows.append({"camera": cam_name, "config": "curves, seed 2 (ceiling)", "vertices": n_curve_pts,
+                     "ssim": ssim_ceiling if cam_name == "main" else None,
+                     "fringe_iou": iou_ceiling if cam_name == "main" else None, "fringe_iou_16": fringe[2]})
         rows.append({"camera": cam_name, "config": "curves (Cycles)", "vertices": n_curve_pts,
                      "first_render_s": cyc_first, "render_s": cyc_later, "render_ratio": cyc_later / ref_later,
                      "ssim": compare(ref_cycles, ref, body)[0], "ssim_cycles": 1.0})
         print(f"{cam_name:8s} curves: {n_curve_pts} points, EEVEE {ref_later:.1f} s; seed-2 ceiling SSIM {ssim_ceiling:.3f}, "
-              f"fringe IoU {iou_ceiling:.3f}; Cycles render {cyc_later / ref_later:.2f}x EEVEE's", flush=True)
+              f"fringe IoU {iou_ceiling:.3f} (resolved {fringe[2]:.3f}); Cycles render {cyc_later / ref_later:.2f}x EEVEE's", flush=True)
         fur.hide_render = False
         configs = configurations(args.quick) if cam_name != "far" else [   # the full coat first: Auto is compared with it
             ("64 shells", dict(BASE, auto_shells=False, shells=64)), ("default", dict(BASE))]
@@ -229,6 +281,7 @@ def main(argv=None):
             img, first, later = shoot(scene, size, samples, EEVEE)
             ssim, colour, iou = compare(img, ref, body)
             textures, mib, materials = cost(pelt, fur)
+            resolved = coat_fringe(scene, size, fringe) if cam_name != "far" else None
             keep(img, cam_name, name)
             if name == "64 shells":
                 full_coat = img
@@ -236,9 +289,10 @@ def main(argv=None):
                          "materials": materials, "eval_s": t_eval, "first_render_s": first, "render_s": later,
                          "render_ratio": later / ref_later, "ssim": ssim, "ssim_cycles": compare(img, ref_cycles, body)[0],
                          "ssim_full_coat": compare(img, full_coat, body)[0] if full_coat is not None else None,
-                         "colour_diff": colour, "fringe_iou": iou})
+                         "colour_diff": colour, "fringe_iou": iou, "fringe_iou_16": resolved})
             print(f"{cam_name:8s} {name:18s} {n:>9} verts  render {later / ref_later:5.2f}x curves  "
-                  f"SSIM {ssim:.3f} (Cycles curves {rows[-1]['ssim_cycles']:.3f})  fringe IoU {iou:.3f}  "
+                  f"SSIM {ssim:.3f} (Cycles curves {rows[-1]['ssim_cycles']:.3f})  fringe IoU {iou:.3f}"
+                  f"{'' if resolved is None else f' (resolved {resolved:.3f})'}  "
                   f"colour {colour:.3f}", flush=True)
         apply(pelt, fur, dict(BASE), resolution, slices)
     write(args.out, rows, size, samples, "sphere (quick)" if args.quick else "demo bear")
@@ -267,6 +321,55 @@ def level_of_detail(pelt, size, samples):
     return 0
 
 
+FRINGE_CONFIGS = [("default", {}), ("no fins", {"fins": False}), ("silhouette fins", {"silhouette_fins": True}),
+                  ("16 shells", {"auto_shells": False, "shells": 16}), ("64 shells", {"auto_shells": False, "shells": 64})]
+
+
+def fringe_only(pelt, size, out: Path):
+    """The resolved fringe IoU (16 samples, curves in Cycles) at the bear's main and grazing cameras:
+    writes DIR/fringe.md."""
+    scene, bear, fur, cameras = bear_scene(pelt, size)
+    scene.render.film_transparent = True
+    resolution, slices = fur.pelt.resolution, fur.pelt.slices
+    curves, other = reference_curves(pelt, scene, fur, segments=8)
+    points = np.empty(len(curves.data.points) * 3, np.float32)
+    curves.data.points.foreach_get("position", points)
+    points = points.reshape(len(curves.data.curves), -1, 3)   # every curve has segments + 1 points
+    reach = np.linalg.norm(points - points[:, :1], axis=2).max(axis=1) / fur.pelt.height
+    strays = f"{int((reach > 2).sum())} of {len(reach)} curves reach further than 2 fur heights from their roots (furthest {reach.max():.2f})"
+    print(strays, flush=True)
+    lines = [f"Scene: demo bear; {size} px; the coat in EEVEE and the curves in Cycles, {FRINGE_SAMPLES} samples each; "
+             f"bpy {bpy.app.version_string}; software renderer (Mesa llvmpipe). Fringe: alpha > 0.5 outside the bare skin.", "",
+             strays + ".", "", "| camera | configuration | fringe IoU |", "|---|---|---|"]
+    for cam_name in ("main", "grazing"):
+        aim(scene.camera, *cameras[cam_name])
+        fringe = resolved_fringe(scene, size, curves, other, fur)
+        lines.append(f"| {cam_name} | curves, seed 2 (ceiling) | {fringe[2]:.3f} |")
+        print(f"{cam_name:8s} curves, seed 2 (ceiling)  fringe IoU {fringe[2]:.3f}", flush=True)
+        fur.hide_render = False
+        for name, kw in FRINGE_CONFIGS:
+            apply(pelt, fur, dict(BASE, **kw), resolution, slices)
+            value = coat_fringe(scene, size, fringe)
+            lines.append(f"| {cam_name} | {name} | {value:.3f} |")
+            print(f"{cam_name:8s} {name:25s} fringe IoU {value:.3f}", flush=True)
+        apply(pelt, fur, dict(BASE), resolution, slices)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "fringe.md").write_text("\n".join(lines) + "\n")
+    return 0
+
+
+def curve_samples(pelt):
+    """EEVEE's curves render at 1 (twice: the first compiles) and 4 samples: seconds each."""
+    scene, skin, fur, _ = sphere_scene(pelt, 5000.0)
+    scene.render.film_transparent = True
+    curves, _ = reference_curves(pelt, scene, fur, segments=8)
+    fur.hide_render = True
+    times = [render(scene, 128, n, EEVEE)[1] for n in (1, 1, 4)]
+    print(f"{len(curves.data.curves)} curves, EEVEE 128 px: 1 sample {times[0]:.1f} s, again {times[1]:.1f} s, "
+          f"4 samples {times[2]:.1f} s ({times[2] / times[1]:.2f}x)", flush=True)
+    return 0
+
+
 def write(out: Path, rows, size, samples, scene_name):
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "tradeoff.csv", "w", newline="") as f:
@@ -277,12 +380,13 @@ def write(out: Path, rows, size, samples, scene_name):
     fmt = lambda v, p=3: "" if v is None else (f"{v:.{p}f}" if isinstance(v, float) else str(v))   # noqa: E731
     lines = [f"Scene: {scene_name}; {size} px; EEVEE {samples} samples, Cycles {4 * samples}; bpy {bpy.app.version_string}; "
              "software renderer (Mesa llvmpipe). Ratios are to the curves' EEVEE render in the same run.", "",
-             "| camera | configuration | vertices | textures (MiB) | render vs curves | SSIM | SSIM vs Cycles curves | SSIM vs 64 shells | fringe IoU | colour diff |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| camera | configuration | vertices | textures (MiB) | render vs curves | SSIM | SSIM vs Cycles curves | SSIM vs 64 shells | fringe IoU | fringe IoU, 16 samples vs Cycles' curves | colour diff |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         tex = "" if r.get("textures") is None else f"{r['textures']} ({r['texture_mib']:.1f})"
         lines.append(f"| {r['camera']} | {r['config']} | {r['vertices']} | {tex} | {fmt(r.get('render_ratio'), 2) + ('x' if r.get('render_ratio') is not None else '')} | "
-                     f"{fmt(r.get('ssim'))} | {fmt(r.get('ssim_cycles'))} | {fmt(r.get('ssim_full_coat'))} | {fmt(r.get('fringe_iou'))} | {fmt(r.get('colour_diff'))} |")
+                     f"{fmt(r.get('ssim'))} | {fmt(r.get('ssim_cycles'))} | {fmt(r.get('ssim_full_coat'))} | {fmt(r.get('fringe_iou'))} | "
+                     f"{fmt(r.get('fringe_iou_16'))} | {fmt(r.get('colour_diff'))} |")
     (out / "tradeoff.md").write_text("\n".join(lines) + "\n")
     plot(out / "tradeoff.png", [r for r in rows if r["camera"] == "main" and "textures" in r])
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from .lut import _check
 
-__all__ = ["triangle_jacobians", "estimate_roots", "place_roots", "keep_by_density", "curve_points"]
+__all__ = ["triangle_jacobians", "estimate_roots", "place_roots", "keep_by_density", "curve_points", "MAX_STRETCH"]
 
 _CHUNK = 4_000_000   # candidate (triangle, strand) pairs tested at once
 
@@ -128,7 +128,10 @@ def keep_by_density(strand, tile, density, seed: int = 0) -> np.ndarray:
     return _hash01(strand, tile[:, 0], tile[:, 1], np.full(len(strand), int(seed))) < np.clip(density, 0.0, 1.0)
 
 
-def curve_points(centre, root_xy, jacobian, tile_size, max_height, origin, lift):
+MAX_STRETCH = 2.0   # the most a curve's sideways reach follows a UV stretch (see curve_points)
+
+
+def curve_points(centre, root_xy, jacobian, tile_size, max_height, origin, lift, max_stretch=MAX_STRETCH):
     """Points of each curve on the surface: (M, P, 3).
 
     centre   : (M, P, 3) strand centre lines in the tile frame (x, y in surface units, z height).
@@ -136,12 +139,20 @@ def curve_points(centre, root_xy, jacobian, tile_size, max_height, origin, lift)
     jacobian : (M, 2, 3) dP/ds, dP/dt at each root; tile_size converts x, y to tile coordinates.
     origin   : (M, 3) root positions on the surface; lift (M, 3) the top shell's offset there.
     A point at height z sits where the shell at z / max_height draws it: origin + J (xy - root) /
-    tile_size + (z / max_height) lift.
+    tile_size + (z / max_height) lift. Where the UVs stretch a triangle, J stretches the strand with
+    it, as the shells draw it inside that triangle; but a curve carries the stretch on past the
+    triangle, so on a sliver (a seam, a pinched corner) it would shoot across the body. A curve's
+    sideways reach is therefore held within ``max_stretch`` times its length in surface units (the
+    whole curve scaled alike, so it keeps its shape).
     """
     tile_size = _check(tile_size, "tile_size", 1e-9, 1e9)
     max_height = _check(max_height, "max_height", 1e-9, 1e9)
+    max_stretch = _check(max_stretch, "max_stretch", 1.0, 1e9)
     c = np.asarray(centre, np.float64)
-    side = (c[..., :2] - np.asarray(root_xy, np.float64)[:, None, :]) / tile_size
-    flat = np.einsum("mpk,mkd->mpd", side, np.asarray(jacobian, np.float64))
+    delta = c[..., :2] - np.asarray(root_xy, np.float64)[:, None, :]
+    flat = np.einsum("mpk,mkd->mpd", delta / tile_size, np.asarray(jacobian, np.float64))
+    reach = np.linalg.norm(flat, axis=-1).max(axis=1)
+    allowed = max_stretch * np.linalg.norm(delta, axis=-1).max(axis=1)
+    flat *= np.where(reach > allowed, allowed / np.maximum(reach, 1e-300), 1.0)[:, None, None]
     up = (c[..., 2:3] / max_height) * np.asarray(lift, np.float64)[:, None, :]
     return np.asarray(origin, np.float64)[:, None, :] + flat + up

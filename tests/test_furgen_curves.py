@@ -63,6 +63,25 @@ def test_curve_points_follow_the_tile_frame_and_the_lift():
     np.testing.assert_allclose(pts[0], [[1.0, 1.0, 0.0], [1.05, 1.0, 0.05], [1.1, 1.0, 0.1]])
 
 
+def test_a_curve_follows_a_mild_uv_stretch_but_not_a_sliver_across_the_body():
+    centre = np.array([[[0.0, 0.0, 0.0], [0.02, 0.01, 0.05], [0.04, 0.02, 0.1]]])
+    root = np.array([[0.0, 0.0]])
+    lift = np.array([[0.0, 0.0, 0.1]])
+
+    def side(stretch):
+        jac = np.array([[[stretch, 0.0, 0.0], [0.0, 1.0, 0.0]]])   # tile side 1: dP/ds stretched
+        pts = C.curve_points(centre, root, jac, tile_size=1.0, max_height=0.1, origin=np.zeros((1, 3)), lift=lift)
+        return pts[0, :, :2]
+
+    np.testing.assert_allclose(side(1.5), [[0, 0], [0.03, 0.01], [0.06, 0.02]], atol=1e-12)   # followed
+    held = side(100.0)                          # a sliver: 100x along s would reach 4 units sideways
+    surface_reach = np.hypot(0.04, 0.02)
+    assert np.linalg.norm(held, axis=1).max() == pytest.approx(C.MAX_STRETCH * surface_reach)
+    np.testing.assert_allclose(held[1], held[2] / 2, atol=1e-12)   # scaled whole: the same straight strand
+    pts = C.curve_points(centre, root, np.array([[[100.0, 0, 0], [0, 1.0, 0]]]), 1.0, 0.1, np.zeros((1, 3)), lift)
+    np.testing.assert_allclose(pts[0, :, 2], [0.0, 0.05, 0.1])   # the rise is the lift's, untouched
+
+
 def test_bad_tile_coordinates_are_refused():
     with pytest.raises(ValueError, match="tri_uv"):
         C.place_roots(np.zeros((2, 3)), np.zeros((1, 2)))

@@ -23,14 +23,17 @@ def test_tradeoff_quick_run_measures_every_configuration(tmp_path):
     for row in rows:
         if row["config"].startswith("curves"):
             continue
-        for key in ("vertices", "render_ratio", "ssim", "ssim_cycles", "fringe_iou", "colour_diff", "eval_s"):
+        for key in ("vertices", "render_ratio", "ssim", "ssim_cycles", "fringe_iou", "fringe_iou_16", "colour_diff", "eval_s"):
             assert math.isfinite(float(row[key])), (row["config"], key)
         assert 0.0 <= float(row["ssim"]) <= 1.0 and 0.0 <= float(row["fringe_iou"]) <= 1.0
+        assert 0.0 <= float(row["fringe_iou_16"]) <= 1.0
     by = {row["config"]: row for row in rows}
+    assert 0.0 < float(by["curves, seed 2 (ceiling)"]["fringe_iou_16"]) < 1.0   # a second seed: close, not the same
     assert int(by["16 shells"]["vertices"]) > int(by["default"]["vertices"]) > int(by["no fins"]["vertices"])
     assert int(by["camera culling"]["vertices"]) < int(by["default"]["vertices"]) == int(by["fur shadows full"]["vertices"])
     # fins are what keeps the fringe: without them the silhouette's IoU collapses (measured 0.03 to 0.69)
     assert float(by["no fins"]["fringe_iou"]) < float(by["default"]["fringe_iou"])
+    assert float(by["no fins"]["fringe_iou_16"]) < float(by["default"]["fringe_iou_16"])
     assert (tmp_path / "tradeoff.md").read_text().count("|") > 20
     from PIL import Image
     assert Image.open(tmp_path / "tradeoff.png").size == (720, 480)
