@@ -259,18 +259,19 @@ def main(argv=None):
             ceiling = render(scene, size, samples, EEVEE)[0]
             other.hide_render = True
             ssim_ceiling, _, iou_ceiling = compare(ceiling, ref, body)
-        fringe = resolved_fringe(scene, size, curves, other, fur)
+        # the fringe gate is posed at the main and grazing cameras only
+        fringe = resolved_fringe(scene, size, curves, other, fur) if cam_name != "far" else None
         rows.append({"camera": cam_name, "config": "curves (EEVEE)", "vertices": n_curve_pts, "eval_s": t_eval,
                      "first_render_s": ref_first, "render_s": ref_later, "render_ratio": 1.0,
                      "ssim": 1.0, "ssim_cycles": compare(ref, ref_cycles, body)[0], "colour_diff": 0.0, "fringe_iou": 1.0})
         rows.append({"camera": cam_name, "config": "curves, seed 2 (ceiling)", "vertices": n_curve_pts,
                      "ssim": ssim_ceiling if cam_name == "main" else None,
-                     "fringe_iou": iou_ceiling if cam_name == "main" else None, "fringe_iou_16": fringe[2]})
+                     "fringe_iou": iou_ceiling if cam_name == "main" else None, "fringe_iou_16": None if fringe is None else fringe[2]})
         rows.append({"camera": cam_name, "config": "curves (Cycles)", "vertices": n_curve_pts,
                      "first_render_s": cyc_first, "render_s": cyc_later, "render_ratio": cyc_later / ref_later,
                      "ssim": compare(ref_cycles, ref, body)[0], "ssim_cycles": 1.0})
         print(f"{cam_name:8s} curves: {n_curve_pts} points, EEVEE {ref_later:.1f} s; seed-2 ceiling SSIM {ssim_ceiling:.3f}, "
-              f"fringe IoU {iou_ceiling:.3f} (resolved {fringe[2]:.3f}); Cycles render {cyc_later / ref_later:.2f}x EEVEE's", flush=True)
+              f"fringe IoU {iou_ceiling:.3f}{'' if fringe is None else f' (resolved {fringe[2]:.3f})'}; Cycles render {cyc_later / ref_later:.2f}x EEVEE's", flush=True)
         fur.hide_render = False
         configs = configurations(args.quick) if cam_name != "far" else [   # the full coat first: Auto is compared with it
             ("64 shells", dict(BASE, auto_shells=False, shells=64)), ("default", dict(BASE))]
@@ -281,7 +282,7 @@ def main(argv=None):
             img, first, later = shoot(scene, size, samples, EEVEE)
             ssim, colour, iou = compare(img, ref, body)
             textures, mib, materials = cost(pelt, fur)
-            resolved = coat_fringe(scene, size, fringe) if cam_name != "far" else None
+            resolved = coat_fringe(scene, size, fringe) if fringe is not None else None
             keep(img, cam_name, name)
             if name == "64 shells":
                 full_coat = img
@@ -332,9 +333,8 @@ def fringe_only(pelt, size, out: Path):
     scene.render.film_transparent = True
     resolution, slices = fur.pelt.resolution, fur.pelt.slices
     curves, other = reference_curves(pelt, scene, fur, segments=8)
-    points = np.empty(len(curves.data.points) * 3, np.float32)
-    curves.data.points.foreach_get("position", points)
-    points = points.reshape(len(curves.data.curves), -1, 3)   # every curve has segments + 1 points
+    # every curve has segments + 1 points
+    points = pelt.addon.arrays.attribute(curves.data, "position", 3).reshape(len(curves.data.curves), -1, 3)
     reach = np.linalg.norm(points - points[:, :1], axis=2).max(axis=1) / fur.pelt.height
     strays = f"{int((reach > 2).sum())} of {len(reach)} curves reach further than 2 fur heights from their roots (furthest {reach.max():.2f})"
     print(strays, flush=True)
