@@ -4,6 +4,8 @@ and writes the curves)."""
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 import bpy
 
@@ -20,11 +22,35 @@ SHADE = "pelt_brightness"   # curve float: the hair's brightness (1 - colour var
 STRAND = "pelt_strand"      # curve int: which of the tile's FurGen strands this curve is
 
 
-def _measured_skin(fur):
+@contextmanager
+def surface_at_rest(surface):
+    """While inside, ``surface`` evaluates as its original mesh: its modifiers off in the viewport and
+    only its basis shape key shown. Blender's hair is authored there, and Deform Curves on Surface
+    adds the deformation (the curves' positions are read against the surface's rest position): curves
+    made on the deformed skin would be deformed twice. Restored on the way out."""
+    if surface is None:
+        yield
+        return
+    mods = [m for m in surface.modifiers if m.show_viewport]
+    shape = (surface.show_only_shape_key, surface.active_shape_key_index)
+    for m in mods:
+        m.show_viewport = False
+    surface.show_only_shape_key, surface.active_shape_key_index = True, 0
+    surface.update_tag()
+    try:
+        yield
+    finally:
+        for m in mods:
+            m.show_viewport = True
+        surface.show_only_shape_key, surface.active_shape_key_index = shape
+        surface.update_tag()
+
+
+def _measured_skin(fur, at_rest):
     """The skin exactly as the coat's node tree sees it (its Measure output): positions in the coat's
     space, UVs in tiles (pelt_uv, per corner), the top shell's offset (pelt_lift), the skin normal and
-    the density mask, per point."""
-    with G.measuring([fur]):
+    the density mask, per point. ``at_rest``: on the surface's original mesh (see surface_at_rest)."""
+    with surface_at_rest(fur.pelt.surface if at_rest else None), G.measuring([fur]):
         me = fur.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
         pos = np.empty(len(me.vertices) * 3, np.float32)
         me.vertices.foreach_get("co", pos)
@@ -45,7 +71,7 @@ def plan(fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None):
     from .fur import params_of
     s = fur.pelt
     params = params_of(s)
-    skin = _measured_skin(fur)
+    skin = _measured_skin(fur, at_rest=bound(fur))
     tri_uv = skin["uv"][skin["tri_loops"]]
     estimate = C.estimate_roots(tri_uv, params.strand_count)
     points = estimate * (segments + 1)
@@ -82,6 +108,12 @@ def _curves_material(fur, existing, name):
     return mat
 
 
+def bound(fur) -> bool:
+    """Whether the coat's curves follow their surface's deformation (a surface with the coat's UV map)."""
+    surface = fur.pelt.surface
+    return surface is not None and fur.pelt.uv_map in surface.data.uv_layers and fur.pelt.uv_scale > 0
+
+
 def convert(context, fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None, name=None):
     """Make (or remake) ``<coat> Curves`` (or ``name``): a hair-curves object with the coat's strands,
     parented and bound to the surface like Blender's own hair. Returns the object and the plan."""
@@ -103,10 +135,9 @@ def convert(context, fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None, name
     add(A.BASE_NORMAL, "FLOAT_VECTOR", "POINT", np.repeat(data["normal"], per, axis=0), "vector")
     add(SHADE, "FLOAT", "CURVE", data["brightness"])
     curves.attributes.new(STRAND, "INT", "CURVE").data.foreach_set("value", data["strand"].astype(np.int32))
-    uv_map = fur.pelt.uv_map if surface is not None and fur.pelt.uv_map in surface.data.uv_layers else ""
-    scale = fur.pelt.uv_scale
-    if uv_map and scale > 0:   # Blender's hair binding: each root's surface UV
-        add("surface_uv_coordinate", "FLOAT2", "CURVE", data["tile_uv"] / scale, "vector")
+    uv_map = fur.pelt.uv_map if bound(fur) else ""
+    if uv_map:   # Blender's hair binding: each root's surface UV
+        add("surface_uv_coordinate", "FLOAT2", "CURVE", data["tile_uv"] / fur.pelt.uv_scale, "vector")
     obj = old if old is not None and old.type == "CURVES" else None
     mine = [r.material for r in obj.pelt.shell_materials if r.material] if obj is not None else []
     curves.materials.append(_curves_material(fur, mine[0] if mine else None, f"Pelt {name}"))

@@ -200,6 +200,47 @@ def test_curves_follow_a_deforming_surface(blender):
     np.testing.assert_allclose(np.linalg.norm(roots, axis=1), 1.5 * np.linalg.norm(rest, axis=1), rtol=0.02)
 
 
+def test_curves_made_on_a_deformed_surface_stand_on_it_deformed_once(blender):
+    # Converted while a shape key swells the sphere and a modifier pushes it out: the curves are
+    # authored on the original mesh (as Blender's hair is) and Deform Curves on Surface adds the
+    # deformation, so the roots stand on the skin as it is shown, not swollen a second time; and the
+    # surface is left as it was.
+    import bpy
+    s = sphere()
+    activate(s)
+    assert bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=4, auto_shells=False, density=300) == {"FINISHED"}
+    fur = blender.addon.fur.coat_of(s)
+    s.shape_key_add(name="Basis")
+    swell = s.shape_key_add(name="Swell")
+    co = np.empty(len(s.data.vertices) * 3, np.float32)
+    s.data.vertices.foreach_get("co", co)
+    swell.data.foreach_set("co", co * 1.5)
+    swell.value = 1.0
+    push = s.modifiers.new("Push", "DISPLACE")
+    push.strength, push.mid_level = 0.2, 0.0
+    s.active_shape_key_index = 1
+    dg = bpy.context.evaluated_depsgraph_get()
+    dg.update()
+    shown = np.linalg.norm(positions(s.evaluated_get(dg).data), axis=1).mean()
+    assert shown == pytest.approx(1.7, rel=0.01)
+    obj = convert(fur)
+    assert push.show_viewport and not s.show_only_shape_key and s.active_shape_key_index == 1
+    dg = bpy.context.evaluated_depsgraph_get()
+    dg.update()
+    assert np.linalg.norm(positions(s.evaluated_get(dg).data), axis=1).mean() == pytest.approx(shown, rel=1e-6)
+    from mathutils.bvhtree import BVHTree
+    skin = s.evaluated_get(dg).data
+    bvh = BVHTree.FromPolygons(positions(skin).tolist(), [p.vertices[:] for p in skin.polygons])
+    ev = obj.evaluated_get(dg).data
+    pts = np.empty(len(ev.points) * 3, np.float32)
+    ev.points.foreach_get("position", pts)
+    pts = pts.reshape(len(ev.curves), -1, 3)
+    off_skin = np.array([bvh.find_nearest(r)[3] for r in pts[:, 0]])
+    assert off_skin.max() < 1e-3, off_skin.max()
+    lift = np.linalg.norm(pts[:, -1], axis=1) - np.linalg.norm(pts[:, 0], axis=1)
+    assert lift.max() <= fur.pelt.height * 1.01
+
+
 @pytest.mark.render
 @pytest.mark.parametrize("engine", ["EEVEE", "CYCLES"])
 def test_both_engines_render_the_curves_with_the_coats_shading(engine, blender):
