@@ -16,7 +16,7 @@ from ..shaders import attributes as A
 from ..shaders.nodetree import Tree, interface
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 16  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 17  # bump when the tree changes: files made by older versions get rebuilt
 CORE_TAG = "pelt_core_version"   # the ID property that marks the core group (its name is for people)
 
 STABLE_OFF, STABLE_RENDERS, STABLE_ALWAYS = 0, 1, 2
@@ -248,6 +248,30 @@ def _cull(t, skin, I, cam, has_cam, mode_on, normal):
     return _delete(t, skin, t.math("LESS_THAN", t.node("GeometryNodeInputMeshVertexNeighbors").outputs["Face Count"], 0.5), "POINT")
 
 
+CHORD_FLAT = 100.0   # radii of curvature above this many fur heights count as flat
+
+
+def _chord_weight(t, skin, normal, height):
+    """Per skin point: how much fur a line of sight grazing the skin there crosses, relative to the
+    skin's mean. The chord through fur of height H over skin curved with radius R is about
+    2 sqrt(2 R H), so the weight is sqrt(R) over its mean on the skin (mean 1: the fin texture's one
+    optical depth stays the coat's average). R is 1 / the mean normal curvature of the point's edges
+    (the angle between their end normals over their length), capped at CHORD_FLAT fur heights."""
+    ends = t.node("GeometryNodeInputMeshEdgeVertices")
+    n1 = _sample(t, skin, normal, ends.outputs["Vertex Index 1"], "FLOAT_VECTOR")
+    n2 = _sample(t, skin, normal, ends.outputs["Vertex Index 2"], "FLOAT_VECTOR")
+    cos = t.math("MAXIMUM", t.math("MINIMUM", t.vmath("DOT_PRODUCT", n1, n2, out="Value"), 1.0), -1.0)
+    span = t.vmath("DISTANCE", ends.outputs["Position 1"], ends.outputs["Position 2"], out="Value")
+    bend = t.math("DIVIDE", t.math("ARCCOSINE", cos), t.math("MAXIMUM", span, 1e-12))
+    flat = t.math("DIVIDE", 1.0, t.math("MAXIMUM", t.math("MULTIPLY", height, CHORD_FLAT), 1e-9))
+    radius = t.math("DIVIDE", 1.0, t.math("MAXIMUM", _on_domain(t, bend, "EDGE"), flat))   # edges -> point: their mean
+    root = t.math("SQRT", radius)
+    mean = t.node("GeometryNodeAttributeStatistic", data_type="FLOAT", domain="POINT")
+    t.link(skin, mean.inputs["Geometry"])
+    t.link(root, mean.inputs["Attribute"])
+    return t.math("DIVIDE", root, t.math("MAXIMUM", mean.outputs["Mean"], 1e-12))
+
+
 def _build_core(t: Tree):
     gi = t.node("NodeGroupInput")
     go = t.node("NodeGroupOutput")
@@ -295,6 +319,7 @@ def _build_core(t: Tree):
     geo = _store(t, geo, A.LIFT, t.vmath("SCALE", lean, scale=t.math("MULTIPLY", I["Height"], length)), "FLOAT_VECTOR", "POINT")
     geo = _store(t, geo, A.KIND, A.KIND_SHELL, "INT", "FACE")
     skin = _remove(t, geo, (I["UV Map"], "pelt_comb_corner", "pelt_comb_strength", I["Comb Map"]))   # pelt_uv carries the UVs, scaled
+    skin = _store(t, skin, A.FIN_WEIGHT, _chord_weight(t, skin, normal, I["Height"]), "FLOAT", "POINT")
 
     # Camera, in this object's space. A missing camera reads as scale 0.
     cam = t.node("GeometryNodeObjectInfo", transform_space="RELATIVE")
@@ -384,6 +409,7 @@ def _build_core(t: Tree):
     fins = _store(t, fins, A.UV, fuv.outputs[0], "FLOAT2", "CORNER")
     fins = _remove(t, fins, ("pelt_base_pos", "pelt_fin"))
 
+    skin = _remove(t, skin, (A.FIN_WEIGHT,))   # the fins' alone
     t.link(_switch(t, "GEOMETRY", I["Motion"], _remove(t, skin, (A.VERTEX,)), skin), go.inputs["Skin"])
     t.link(_switch(t, "GEOMETRY", I["Motion"], _remove(t, fins, (A.VERTEX,)), fins), go.inputs["Fins"])
     t.link(count, go.inputs["Count"])

@@ -11,6 +11,7 @@ DENSITY = "pelt_density"          # point float: density mask value (1 where the
 LIFT = "pelt_lift"                # point vector, inside the node tree only: offset of the top shell
 NEED = "pelt_need"                # point float, measure mode only: the shell count the camera wants
 VERTEX = "pelt_vertex"            # point int, with motion only: the surface vertex a coat vertex grows from
+FIN_WEIGHT = "pelt_fin_weight"    # point float, on fins: the grazing chord's share, sqrt(R) over the skin's mean (mean 1)
 COMB = "pelt_comb"                # corner colour on the surface: hair direction in UV space, RG = 0.5 + 0.5 * (du, dv)
 
 KIND_SHELL = 1

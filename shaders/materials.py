@@ -368,7 +368,12 @@ def fin_material(name, fin_image, color_brightness, lights, existing=None):
     shade, uv, _height = _common(t, lights)
     tex = t.node("ShaderNodeTexImage", image=fin_image, interpolation="Linear", extension="REPEAT")
     t.link(uv, tex.inputs["Vector"])
-    t.link(tex.outputs["Alpha"], shade.inputs["Coverage"])
+    # The texture holds one optical depth of strands; a fin stands for the chord a grazing line of
+    # sight crosses there, pelt_fin_weight of the coat's mean (1 where it is missing)
+    weight = t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=A.FIN_WEIGHT).outputs["Fac"]
+    weight = t.math("ADD", weight, t.math("LESS_THAN", weight, 1e-6))
+    clear = t.math("MAXIMUM", t.math("SUBTRACT", 1.0, tex.outputs["Alpha"]), 1e-4)
+    t.link(t.math("SUBTRACT", 1.0, t.math("POWER", clear, weight), clamp=True), shade.inputs["Coverage"])
     shade.inputs["Brightness"].default_value = color_brightness
     shade.inputs["Is Fin"].default_value = 1.0
     return mat

@@ -162,6 +162,78 @@ def test_fins_stand_on_edges_with_uvs_along_them():
     assert np.linalg.norm(top, axis=1).min() > 1.0 + 0.15
 
 
+def fin_weights(obj):
+    """(fin vertex positions, their pelt_fin_weight) of obj's evaluated coat."""
+    me = evaluated(coat(obj))
+    kind = attribute(me, A.KIND)
+    loops = np.empty(len(me.loops), np.int32)
+    me.loops.foreach_get("vertex_index", loops)
+    starts = np.empty(len(me.polygons), np.int32)
+    me.polygons.foreach_get("loop_start", starts)
+    fin_verts = np.unique(loops[starts[kind == A.KIND_FIN][:, None] + np.arange(4)])
+    return positions(me)[fin_verts], attribute(me, A.FIN_WEIGHT)[fin_verts]
+
+
+def chord_weights(mesh, height):
+    """The fin weights worked out in numpy from the surface mesh: per edge the angle between its end
+    normals over its length, its points' mean of that, R = 1 / it (capped at 100 fur heights), and
+    sqrt(R) over its mean."""
+    pos = positions(mesh)
+    normal = np.empty(len(mesh.vertices) * 3, np.float32)
+    mesh.vertex_normals.foreach_get("vector", normal)
+    normal = normal.reshape(-1, 3)
+    ends = np.empty(len(mesh.edges) * 2, np.int32)
+    mesh.edges.foreach_get("vertices", ends)
+    ends = ends.reshape(-1, 2)
+    bend = np.arccos(np.clip((normal[ends[:, 0]] * normal[ends[:, 1]]).sum(1), -1, 1)) / np.linalg.norm(
+        pos[ends[:, 0]] - pos[ends[:, 1]], axis=1)
+    n = len(pos)
+    per_point = np.bincount(ends.ravel(), np.repeat(bend, 2), n) / np.bincount(ends.ravel(), None, n)
+    root = np.sqrt(1.0 / np.maximum(per_point, 1.0 / (100.0 * height)))
+    return pos, root / root.mean()
+
+
+def test_fins_weigh_the_grazing_chord_by_the_skins_curvature():
+    # A grazing line of sight crosses about 2 sqrt(2 R H) of fur over skin curved with radius R, so a
+    # fin's weight is sqrt(R) over the skin's mean. On an ellipsoid with semi-axes 3, 1, 1, R = 1 / its
+    # mean curvature runs from 1/3 at the tips to 1.8 at the waist. A sphere is one curvature (all 1),
+    # and scaling skin and fur alike changes nothing.
+    from mathutils.kdtree import KDTree
+    no_camera()
+    s = sphere(48, 24)
+    axes = np.array([3.0, 1.0, 1.0])
+    s.data.transform(np.diag([*axes, 1.0]))
+    add_fur(s, shells=2, auto_shells=False, height=0.05)
+    pos, w = fin_weights(s)
+    assert w.mean() == pytest.approx(1.0, abs=1e-3)
+    skin, expected = chord_weights(s.data, 0.05)
+    tree = KDTree(len(skin))
+    for i, p in enumerate(skin):
+        tree.insert(p, i)
+    tree.balance()
+    found = [tree.find(p) for p in pos]
+    root = np.array([d for _, _, d in found]) < 1e-6                  # the fins' feet, on the skin
+    index = np.array([i for _, i, _ in found])[root]
+    assert root.sum() == len(skin)
+    np.testing.assert_allclose(w[root], expected[index], rtol=2e-3)
+    # ... and it follows the true curvature: mean curvature of the ellipsoid at each foot
+    p = skin[index]
+    curvature = np.abs((p ** 2).sum(1) - (axes ** 2).sum()) / (2 * np.prod(axes) ** 2 * ((p ** 2 / axes ** 4).sum(1)) ** 1.5)
+    truth = np.sqrt(1.0 / curvature)
+    truth /= truth.mean()
+    assert np.ptp(truth) > 0.5                                        # something to see
+    assert np.median(np.abs(w[root] / truth - 1.0)) < 0.1
+    assert np.corrcoef(w[root], truth)[0, 1] > 0.85
+    ball = sphere(32, 16, radius=1.0, name="Ball")
+    add_fur(ball, shells=2, auto_shells=False, height=0.05)
+    _, w1 = fin_weights(ball)
+    assert np.abs(w1 - 1.0).max() < 0.1
+    big = sphere(32, 16, radius=3.0, name="Big")
+    add_fur(big, shells=2, auto_shells=False, height=0.15)
+    _, w3 = fin_weights(big)
+    np.testing.assert_allclose(np.sort(w3), np.sort(w1), rtol=1e-3, atol=1e-4)
+
+
 def test_follows_deformation_without_handlers():
     import bpy
     no_camera()

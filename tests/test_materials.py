@@ -430,6 +430,63 @@ def test_fins_add_coverage_beyond_the_silhouette_at_grazing_view():
     assert covered[True] > 1.3 * covered[False] > 0
 
 
+def bilinear_repeat(texels, n):
+    """An (h, w) image sampled on an n x n grid of cell centres over [0, 1]^2, bilinear with wrap."""
+    h, w = texels.shape
+    c = (np.arange(n) + 0.5) / n
+    y, x = c * h - 0.5, c * w - 0.5
+    y0, x0 = np.floor(y).astype(int), np.floor(x).astype(int)
+    fy, fx = (y - y0)[:, None], (x - x0)[None, :]
+    at = lambda dy, dx: texels[np.ix_((y0 + dy) % h, (x0 + dx) % w)]   # noqa: E731
+    return (at(0, 0) * (1 - fy) * (1 - fx) + at(0, 1) * (1 - fy) * fx
+            + at(1, 0) * fy * (1 - fx) + at(1, 1) * fy * fx)
+
+
+def fin_card(fur, weight):
+    """A unit square in the XZ plane wearing ``fur``'s fin material once over (u across, height up),
+    edge-on to its own skin normal (+Z) as a fin at the silhouette is, every point weighing ``weight``."""
+    from helpers import mesh_object
+    card = mesh_object("Card", [(0, 0, 0), (1, 0, 0), (1, 0, 1), (0, 0, 1)], [(0, 1, 2, 3)])
+    me = card.data
+    me.attributes.new("pelt_uv", "FLOAT2", "CORNER").data.foreach_set("vector", [0, 0, 1, 0, 1, 1, 0, 1])
+    me.attributes.new("pelt_height", "FLOAT", "POINT").data.foreach_set("value", [0, 0, 1, 1])
+    me.attributes.new("pelt_density", "FLOAT", "POINT").data.foreach_set("value", [1.0] * 4)
+    me.attributes.new("pelt_base_normal", "FLOAT_VECTOR", "POINT").data.foreach_set("vector", [0, 0, 1] * 4)
+    if weight is not None:
+        me.attributes.new("pelt_fin_weight", "FLOAT", "POINT").data.foreach_set("value", [weight] * 4)
+    me.materials.append(fur.pelt.fin_material)
+    return card
+
+
+@pytest.mark.render
+def test_a_fin_stands_for_its_chord_weight_of_optical_depths():
+    # Seen face-on and edge-on to its skin, a fin card's mean opacity is the mean over its texture of
+    # 1 - (1 - a)^w: w optical depths of strands where the texture holds one, and w = 1 where the
+    # weight is missing.
+    import bpy
+    scene, s, fur, sun = setup_scene(fins=True, shells=4)
+    s.hide_render = fur.hide_render = True
+    scene.render.film_transparent = True
+    cam = scene.camera
+    cam.data.type = "ORTHO"
+    cam.data.ortho_scale = 1.0
+    cam.location, cam.rotation_euler = (0.5, -5.0, 0.5), (math.pi / 2, 0.0, 0.0)
+    img = fur.pelt.fin_image
+    alpha = np.empty(len(img.pixels), np.float32)
+    img.pixels.foreach_get(alpha)
+    alpha = alpha.reshape(img.size[1], img.size[0], 4)[..., 3].astype(np.float64)
+    linear = bilinear_repeat(alpha, 256)
+    seen = {}
+    for weight in (None, 0.5, 2.5):
+        card = fin_card(fur, weight)
+        seen[weight] = float(render_image(scene, size=64, samples=16)[..., 3].mean())
+        bpy.data.objects.remove(card)
+        w = 1.0 if weight is None else weight
+        # the material raises the interpolated texture to w: sample it as the image node does
+        assert seen[weight] == pytest.approx((1.0 - (1.0 - linear) ** w).mean(), abs=0.015), (weight, seen)
+    assert seen[0.5] < seen[None] - 0.05 and seen[2.5] > seen[None] + 0.05
+
+
 def skin_material(obj, rgb=(0.035, 0.022, 0.014)):
     """A dark matte skin, as under real fur (the factory grey would shine through every gap)."""
     import bpy
