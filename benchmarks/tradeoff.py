@@ -222,6 +222,8 @@ def main(argv=None):
                     help="only how EEVEE's curves render time grows with samples (the quick sphere at 5000 hairs per unit area, 128 px)")
     ap.add_argument("--fringe", action="store_true",
                     help="only the resolved fringe IoU on the bear (main and grazing cameras, a few configurations, no EEVEE curves)")
+    ap.add_argument("--seeds", type=int, default=0, metavar="N",
+                    help="--fringe: also the default for N more draws of the coat's strands, each against its own curves")
     args = ap.parse_args(argv)
     size = args.size or (48 if args.quick else 128)
     samples = args.samples or (1 if args.quick else 2)
@@ -232,7 +234,7 @@ def main(argv=None):
     if args.lod:
         return level_of_detail(pelt, args.lod, samples)
     if args.fringe:
-        return fringe_only(pelt, size, args.out)
+        return fringe_only(pelt, size, args.out, args.seeds)
     if args.curve_samples:
         return curve_samples(pelt)
     scene, skin, fur, cameras = sphere_scene(pelt, args.density) if args.quick else bear_scene(pelt, size)
@@ -326,8 +328,9 @@ FRINGE_CONFIGS = [("default", {}), ("no fins", {"fins": False}), ("silhouette fi
                   ("16 shells", {"auto_shells": False, "shells": 16}), ("64 shells", {"auto_shells": False, "shells": 64})]
 
 
-def fringe_only(pelt, size, out: Path):
-    """The resolved fringe IoU (16 samples, curves in Cycles) at the bear's main and grazing cameras:
+def fringe_only(pelt, size, out: Path, seeds=0):
+    """The resolved fringe IoU (16 samples, curves in Cycles) at the bear's main and grazing cameras,
+    then the default's for ``seeds`` more draws of the coat's strands (each against its own curves):
     writes DIR/fringe.md."""
     scene, bear, fur, cameras = bear_scene(pelt, size)
     scene.render.film_transparent = True
@@ -353,9 +356,34 @@ def fringe_only(pelt, size, out: Path):
             lines.append(f"| {cam_name} | {name} | {value:.3f} |")
             print(f"{cam_name:8s} {name:25s} fringe IoU {value:.3f}", flush=True)
         apply(pelt, fur, dict(BASE), resolution, slices)
+    lines += seed_spread(pelt, scene, fur, cameras, size, seeds)
     out.mkdir(parents=True, exist_ok=True)
     (out / "fringe.md").write_text("\n".join(lines) + "\n")
     return 0
+
+
+def seed_spread(pelt, scene, fur, cameras, size, seeds):
+    """Table rows: the default's resolved fringe IoU for the coat's seed + 1 … + seeds, each coat
+    rebuilt and measured against its own curves (converting again replaces them) and their second
+    seed's ceiling."""
+    if not seeds:
+        return []
+    rows, seen = [], {"main": [], "grazing": []}
+    base = fur.pelt.seed
+    for k in range(1, seeds + 1):
+        fur.pelt.seed = base + k
+        pelt.addon.fur.build(bpy.context, fur, force=True)
+        apply(pelt, fur, dict(BASE), fur.pelt.resolution, fur.pelt.slices)
+        curves, other = reference_curves(pelt, scene, fur, segments=8)
+        for cam_name in seen:
+            aim(scene.camera, *cameras[cam_name])
+            fringe = resolved_fringe(scene, size, curves, other, fur)
+            fur.hide_render = False
+            value = coat_fringe(scene, size, fringe)
+            seen[cam_name].append(value)
+            rows.append(f"| {cam_name} | default, coat seed +{k} (ceiling {fringe[2]:.3f}) | {value:.3f} |")
+            print(f"{cam_name:8s} default, coat seed +{k}     fringe IoU {value:.3f} (ceiling {fringe[2]:.3f})", flush=True)
+    return rows + [f"| {cam_name} | default, mean of seeds +1 … +{seeds} | {np.mean(v):.3f} |" for cam_name, v in seen.items()]
 
 
 def curve_samples(pelt):
