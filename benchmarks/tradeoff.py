@@ -222,6 +222,8 @@ def main(argv=None):
                     help="only how EEVEE's curves render time grows with samples (the quick sphere at 5000 hairs per unit area, 128 px)")
     ap.add_argument("--fringe", action="store_true",
                     help="only the resolved fringe IoU on the bear (main and grazing cameras, a few configurations, no EEVEE curves)")
+    ap.add_argument("--fringe-engines", action="store_true",
+                    help="only whether Cycles' curves stand in for EEVEE's in the resolved fringe (the quick sphere, 128 px, about 13 minutes)")
     ap.add_argument("--seeds", type=int, default=0, metavar="N",
                     help="--fringe: also the default for N more draws of the coat's strands, each against its own curves")
     args = ap.parse_args(argv)
@@ -237,6 +239,8 @@ def main(argv=None):
         return fringe_only(pelt, size, args.out, args.seeds)
     if args.curve_samples:
         return curve_samples(pelt)
+    if args.fringe_engines:
+        return fringe_engines(pelt)
     scene, skin, fur, cameras = sphere_scene(pelt, args.density) if args.quick else bear_scene(pelt, size)
     scene.render.film_transparent = True
     resolution, slices = fur.pelt.resolution, fur.pelt.slices
@@ -384,6 +388,25 @@ def seed_spread(pelt, scene, fur, cameras, size, seeds):
             rows.append(f"| {cam_name} | default, coat seed +{k} (ceiling {fringe[2]:.3f}) | {value:.3f} |")
             print(f"{cam_name:8s} default, coat seed +{k}     fringe IoU {value:.3f} (ceiling {fringe[2]:.3f})", flush=True)
     return rows + [f"| {cam_name} | default, mean of seeds +1 … +{seeds} | {np.mean(v):.3f} |" for cam_name, v in seen.items()]
+
+
+def fringe_engines(pelt):
+    """The resolved fringe's stand-in checked: on the quick sphere (few enough curves for EEVEE at
+    FRINGE_SAMPLES), EEVEE's curves against Cycles' and the coat against each."""
+    scene, skin, fur, cameras = sphere_scene(pelt, 5000.0)
+    scene.render.film_transparent = True
+    curves, other = reference_curves(pelt, scene, fur, segments=8)
+    aim(scene.camera, *cameras["main"])
+    ref, body, ceiling = resolved_fringe(scene, 128, curves, other, fur)
+    fur.hide_render = False
+    coat = render(scene, 128, FRINGE_SAMPLES, EEVEE)[0]
+    fur.hide_render, curves.hide_render = True, False
+    eevee_curves = render(scene, 128, FRINGE_SAMPLES, EEVEE)[0]
+    print(f"{len(curves.data.curves)} curves, 128 px, {FRINGE_SAMPLES} samples, main camera: fringe IoU "
+          f"Cycles' second seed {ceiling:.3f}, EEVEE's curves against Cycles' {fringe_iou(eevee_curves, ref, body):.3f}; "
+          f"the coat against Cycles' curves {fringe_iou(coat, ref, body):.3f}, against EEVEE's {fringe_iou(coat, eevee_curves, body):.3f}",
+          flush=True)
+    return 0
 
 
 def curve_samples(pelt):
