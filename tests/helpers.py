@@ -18,6 +18,14 @@ def positions(mesh):
     return a.reshape(-1, 3)
 
 
+def scaled_shape_key(obj, factor, name):
+    """A Basis and a shape key ``name`` holding every vertex scaled by ``factor`` (value 0)."""
+    obj.shape_key_add(name="Basis")
+    key = obj.shape_key_add(name=name)
+    key.data.foreach_set("co", (positions(obj.data) * factor).ravel())
+    return key
+
+
 def attribute(mesh, name):
     attr = mesh.attributes[name]
     width = {"FLOAT": 1, "INT": 1, "FLOAT_VECTOR": 3, "FLOAT2": 2, "BOOLEAN": 1}[attr.data_type]

@@ -6,7 +6,7 @@ import pytest
 
 import furgen
 from furgen import curves as C
-from helpers import activate, attribute, evaluated, mesh_object, positions, sphere
+from helpers import activate, attribute, evaluated, mesh_object, positions, scaled_shape_key, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
@@ -184,11 +184,7 @@ def test_curves_follow_a_deforming_surface(blender):
     activate(s)
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=4, auto_shells=False, density=300) == {"FINISHED"}
     obj = convert(blender.addon.fur.coat_of(s))
-    s.shape_key_add(name="Basis")
-    swell = s.shape_key_add(name="Swell")
-    co = np.empty(len(s.data.vertices) * 3, np.float32)
-    s.data.vertices.foreach_get("co", co)
-    swell.data.foreach_set("co", co * 1.5)
+    swell = scaled_shape_key(s, 1.5, "Swell")
     rest = curves_of(obj)[0][:, 0]
     swell.value = 1.0
     dg = bpy.context.evaluated_depsgraph_get()
@@ -210,11 +206,7 @@ def test_curves_made_on_a_deformed_surface_stand_on_it_deformed_once(blender):
     activate(s)
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=4, auto_shells=False, density=300) == {"FINISHED"}
     fur = blender.addon.fur.coat_of(s)
-    s.shape_key_add(name="Basis")
-    swell = s.shape_key_add(name="Swell")
-    co = np.empty(len(s.data.vertices) * 3, np.float32)
-    s.data.vertices.foreach_get("co", co)
-    swell.data.foreach_set("co", co * 1.5)
+    swell = scaled_shape_key(s, 1.5, "Swell")
     swell.value = 1.0
     push = s.modifiers.new("Push", "DISPLACE")
     push.strength, push.mid_level = 0.2, 0.0

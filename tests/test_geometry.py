@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from helpers import RENDER_WITHOUT_PELT, RenderCounts, activate, attribute, black_world, datablock_names, evaluated, mesh_object, one_bone_rig, positions, sphere
+from helpers import RENDER_WITHOUT_PELT, RenderCounts, activate, attribute, black_world, datablock_names, evaluated, mesh_object, one_bone_rig, positions, scaled_shape_key, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
@@ -239,11 +239,7 @@ def test_follows_deformation_without_handlers():
     no_camera()
     s = sphere(12, 6)
     add_fur(s, shells=4, auto_shells=False)
-    s.shape_key_add(name="Basis")
-    key = s.shape_key_add(name="Stretch")
-    co = np.empty(len(s.data.vertices) * 3, np.float32)
-    s.data.vertices.foreach_get("co", co)
-    key.data.foreach_set("co", co * 1.5)
+    key = scaled_shape_key(s, 1.5, "Stretch")
     key.value = 0.0
     key.keyframe_insert("value", frame=1)
     key.value = 1.0
