@@ -4,7 +4,7 @@ and writes the curves)."""
 
 from __future__ import annotations
 
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 
 import numpy as np
 import bpy
@@ -28,9 +28,6 @@ def surface_at_rest(surface):
     only its basis shape key shown. Blender's hair is authored there, and Deform Curves on Surface
     adds the deformation (the curves' positions are read against the surface's rest position): curves
     made on the deformed skin would be deformed twice. Restored on the way out."""
-    if surface is None:
-        yield
-        return
     mods = [m for m in surface.modifiers if m.show_viewport]
     shape = (surface.show_only_shape_key, surface.active_shape_key_index)
     for m in mods:
@@ -50,7 +47,7 @@ def _measured_skin(fur, at_rest):
     """The skin exactly as the coat's node tree sees it (its Measure output): positions in the coat's
     space, UVs in tiles (pelt_uv, per corner), the top shell's offset (pelt_lift), the skin normal and
     the density mask, per point. ``at_rest``: on the surface's original mesh (see surface_at_rest)."""
-    with surface_at_rest(fur.pelt.surface if at_rest else None), G.measuring([fur]):
+    with surface_at_rest(fur.pelt.surface) if at_rest else nullcontext(), G.measuring([fur]):
         me = fur.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
         pos = np.empty(len(me.vertices) * 3, np.float32)
         me.vertices.foreach_get("co", pos)

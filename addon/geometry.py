@@ -16,7 +16,7 @@ from ..shaders import attributes as A
 from ..shaders.nodetree import Tree, interface
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 17  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 18  # bump when the tree changes: files made by older versions get rebuilt
 CORE_TAG = "pelt_core_version"   # the ID property that marks the core group (its name is for people)
 
 STABLE_OFF, STABLE_RENDERS, STABLE_ALWAYS = 0, 1, 2
@@ -319,7 +319,9 @@ def _build_core(t: Tree):
     geo = _store(t, geo, A.LIFT, t.vmath("SCALE", lean, scale=t.math("MULTIPLY", I["Height"], length)), "FLOAT_VECTOR", "POINT")
     geo = _store(t, geo, A.KIND, A.KIND_SHELL, "INT", "FACE")
     skin = _remove(t, geo, (I["UV Map"], "pelt_comb_corner", "pelt_comb_strength", I["Comb Map"]))   # pelt_uv carries the UVs, scaled
-    skin = _store(t, skin, A.FIN_WEIGHT, _chord_weight(t, skin, normal, I["Height"]), "FLOAT", "POINT")
+    # (a coat without fins skips the edge pass: the switch evaluates only the branch it picks)
+    weight = _switch(t, "FLOAT", I["Fins"], 1.0, _chord_weight(t, skin, normal, I["Height"]))
+    skin = _store(t, skin, A.FIN_WEIGHT, weight, "FLOAT", "POINT")
 
     # Camera, in this object's space. A missing camera reads as scale 0.
     cam = t.node("GeometryNodeObjectInfo", transform_space="RELATIVE")

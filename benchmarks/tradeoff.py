@@ -155,13 +155,13 @@ def fringe_iou(img, ref, body):
 
 def resolved_fringe(scene, size, curves, other, fur):
     """The fringe's references at FRINGE_SAMPLES in Cycles: (the curves, the bare skin, the seed-2
-    ceiling's IoU). Leaves the coat and both curves hidden."""
+    ceiling's IoU). Leaves the coat shown and both curves hidden, ready for coat_fringe."""
     def alone(*shown):
         for obj in (fur, curves, other):
             obj.hide_render = obj not in shown
         return render(scene, size, FRINGE_SAMPLES, "CYCLES")[0]
     ref, body, twin = alone(curves), alone()[..., 3] > 0.5, alone(other)
-    fur.hide_render = other.hide_render = True
+    fur.hide_render, other.hide_render = False, True
     return ref, body, fringe_iou(twin, ref, body)
 
 
@@ -353,7 +353,6 @@ def fringe_only(pelt, size, out: Path, seeds=0):
         fringe = resolved_fringe(scene, size, curves, other, fur)
         lines.append(f"| {cam_name} | curves, seed 2 (ceiling) | {fringe[2]:.3f} |")
         print(f"{cam_name:8s} curves, seed 2 (ceiling)  fringe IoU {fringe[2]:.3f}", flush=True)
-        fur.hide_render = False
         for name, kw in FRINGE_CONFIGS:
             apply(pelt, fur, dict(BASE, **kw), resolution, slices)
             value = coat_fringe(scene, size, fringe)
@@ -382,7 +381,6 @@ def seed_spread(pelt, scene, fur, cameras, size, seeds):
         for cam_name in seen:
             aim(scene.camera, *cameras[cam_name])
             fringe = resolved_fringe(scene, size, curves, other, fur)
-            fur.hide_render = False
             value = coat_fringe(scene, size, fringe)
             seen[cam_name].append(value)
             rows.append(f"| {cam_name} | default, coat seed +{k} (ceiling {fringe[2]:.3f}) | {value:.3f} |")
@@ -398,7 +396,6 @@ def fringe_engines(pelt):
     curves, other = reference_curves(pelt, scene, fur, segments=8)
     aim(scene.camera, *cameras["main"])
     ref, body, ceiling = resolved_fringe(scene, 128, curves, other, fur)
-    fur.hide_render = False
     coat = render(scene, 128, FRINGE_SAMPLES, EEVEE)[0]
     fur.hide_render, curves.hide_render = True, False
     eevee_curves = render(scene, 128, FRINGE_SAMPLES, EEVEE)[0]
