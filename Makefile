@@ -5,6 +5,7 @@
 LINE ?= 5.0
 LINES ?= 5.0 4.5
 DEMO_ARGS ?=
+TESTS ?= tests
 USER_DIR ?= out/blender-user
 
 .PHONY: demo test test-5.0 test-4.5 build install bench probes clean
@@ -16,7 +17,7 @@ test:
 	@set -e; for line in $(LINES); do $(MAKE) --no-print-directory test-$$line; done
 
 test-5.0 test-4.5:
-	@line=$(@:test-%=%); venv=$$(scripts/setup.sh $$line) && echo "== Blender $$line ==" && $$venv/bin/python -m pytest -q tests
+	@line=$(@:test-%=%); venv=$$(scripts/setup.sh $$line) && echo "== Blender $$line ==" && $$venv/bin/python -m pytest -q $(TESTS)
 
 build:
 	@scripts/build.sh $(LINE)

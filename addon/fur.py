@@ -900,6 +900,15 @@ def tile_changed(fur):
     strands_changed(fur)
 
 
+def uv_changed(fur):
+    """UV Map: the tiles follow another UV map, at the texel size Tile Size keeps (no rebake)."""
+    s = fur.pelt
+    if s.surface is not None:
+        with quiet(fur):
+            s.uv_scale = uv_scale(s.surface, s.uv_map, s.tile_size)
+    sync_geometry(fur)
+
+
 def apply_preset(context, fur, params=None, look=None, label="", defer=False):
     """Give the coat a preset's strands, textures and look, and rebuild: the coat's Preset (``params``
     None) or a user preset's validated ``params`` and ``look``. Checked before anything changes.

@@ -20,7 +20,7 @@ from . import bake as B
 from .arrays import attribute, pixels
 
 EXPORT_ROLE = "Export"
-HAIR_TANGENT = "_HAIR_TANGENT"   # point vector (object space): the mean hair direction, for an engine's sheen
+HAIR_TANGENT = "_HAIR_TANGENT"   # point vector: the mean hair direction, for an engine's sheen, in glTF's axes (+Y up)
 
 
 def _image(name, rgba, existing=None):
@@ -172,7 +172,10 @@ def _compact(mesh, start, total, loops, keep, slot, tangent, normal, name):
     layer.uv.foreach_set("vector", uv[loop_ids].ravel())
     new.polygons.foreach_set("use_smooth", np.ones(len(order), bool))
     new.normals_split_custom_set_from_vertices(normals)
-    # the hair direction an engine's sheen needs (glTF's exporter writes "_" attributes on request)
-    new.attributes.new(HAIR_TANGENT, "FLOAT_VECTOR", "POINT").data.foreach_set("vector", np.ascontiguousarray(tangent).ravel())
+    # the hair direction an engine's sheen needs (glTF's exporter writes "_" attributes on request). The
+    # exporter turns positions and normals into glTF's +Y-up axes but writes custom attributes as they
+    # are, so the tangent is stored already turned: (x, y, z) -> (x, z, -y), the exporter's +Y Up default
+    tangent = np.stack([tangent[:, 0], tangent[:, 2], -tangent[:, 1]], axis=1)
+    new.attributes.new(HAIR_TANGENT, "FLOAT_VECTOR", "POINT").data.foreach_set("vector", np.ascontiguousarray(tangent, np.float32).ravel())
     return new
 

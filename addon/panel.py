@@ -75,6 +75,9 @@ def _draw_main(layout, context):
 def _draw_coat(layout, coat):
     s = coat.pelt
     col = layout.column()
+    row = col.row()
+    row.enabled = False   # what the coat grows on (it is parented to it); shown, not changed here
+    row.prop(s, "surface")
     col.prop(s, "height")
     col.prop(s, "auto_shells", text="Auto Shells")
     if s.auto_shells:
@@ -83,6 +86,11 @@ def _draw_coat(layout, coat):
         sub.prop(s, "max_shells", text="Max")
         col.prop(s, "pixels_per_shell")
         col.prop(s, "stable_mode")
+        if s.stable_mode != "OFF":
+            sub = col.column(align=True)
+            sub.prop(s, "shot_start")
+            sub.prop(s, "shot_end", text="End")
+            sub.operator("pelt.update_shot", icon="FILE_REFRESH")
     else:
         sub = col.column(align=True)
         sub.prop(s, "viewport_shells", text="Shells Viewport")
@@ -105,6 +113,9 @@ def _draw_coat(layout, coat):
     row = col.row(align=True)
     row.prop(s, "comb_angle")
     row.operator("pelt.paint_comb", text="", icon="BRUSH_DATA")
+    if s.surface is not None:
+        col.prop_search(s, "comb_map", s.surface.data, "color_attributes")
+        col.prop_search(s, "uv_map", s.surface.data, "uv_layers")
     col.prop(s, "tile_size")
 
 

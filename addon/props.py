@@ -39,6 +39,7 @@ def _calls(action):
 _geometry = _calls("sync_geometry")
 _textures = _calls("strands_changed")
 _tile = _calls("tile_changed")
+_uv = _calls("uv_changed")
 _motion = _calls("sync_motion")
 _shadows = _calls("sync_shadows")
 _materials = _calls("sync_materials")
@@ -155,9 +156,10 @@ class PELT_PG_fur(bpy.types.PropertyGroup):
                                  description="Vertex group or attribute: no fur where it is zero")
     length_map: StringProperty(name="Length Map", default="", update=_shot,
                                description="Vertex group or attribute scaling the height: no fur where it is zero")
-    uv_map: StringProperty(name="UV Map", default="UVMap", update=_geometry,
+    uv_map: StringProperty(name="UV Map", default="UVMap", update=_uv,
                            description="The surface's UV map the tiles follow (the active one when the coat was made)")
-    uv_scale: FloatProperty(name="UV Scale", default=4.0, min=0.0, update=_geometry, description="Tiles per UV unit")
+    uv_scale: FloatProperty(name="UV Scale", default=4.0, min=0.0, update=_geometry, options={"HIDDEN"},
+                            description="Tiles per UV unit (set by Pelt from the UV map and the tile size)")
     comb_angle: FloatProperty(name="Comb Angle", default=0.0, subtype="ANGLE", update=_geometry,
                               description="Hair direction in UV space where no comb map is painted (0 = towards +U)")
     comb_map: StringProperty(name="Comb Map", default="pelt_comb", update=_geometry,

@@ -224,7 +224,7 @@ def skin_sphere(segments=32, rings=16, colour=None):
 
 
 # Renders a saved .blend in a fresh process whose user folder never had Pelt: argv[1] the file, argv[2]
-# the image to write.
+# the image to write, argv[3] (optional) the frame.
 RENDER_WITHOUT_PELT = """
 import os, sys, tempfile
 os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp()   # a user folder where Pelt was never installed
@@ -232,9 +232,25 @@ import bpy
 bpy.ops.wm.open_mainfile(filepath=sys.argv[1], load_ui=False)
 assert not any(name.endswith("pelt") for name in bpy.context.preferences.addons.keys())
 assert not hasattr(bpy.types, "PELT_OT_add_fur")
+if len(sys.argv) > 3:
+    bpy.context.scene.frame_set(int(sys.argv[3]))
 bpy.context.scene.render.filepath = sys.argv[2]
 bpy.ops.render.render(write_still=True)
 """
+
+
+def bat_pack(blend, target):
+    """Pack ``blend`` as a render farm ships it (Flamenco: Blender Asset Tracer's pack) into the folder
+    ``target``; returns the packed copy's path."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    bat = Path(sys.executable).with_name("bat")
+    r = subprocess.run([str(bat), "pack", str(blend), str(target)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    packed = Path(target) / Path(blend).name
+    assert packed.exists(), list(Path(target).rglob("*"))
+    return packed
 
 
 def one_bone_rig(scene, obj):
@@ -251,3 +267,40 @@ def one_bone_rig(scene, obj):
     group.add(list(range(len(obj.data.vertices))), 1.0, "REPLACE")
     obj.modifiers.new("Arm", "ARMATURE").object = arm
     return arm.pose.bones["b"]
+
+
+def read_glb(path):
+    """A binary glTF's JSON and its binary chunk."""
+    import json
+    import struct
+    from pathlib import Path
+    data = Path(path).read_bytes()
+    length, kind = struct.unpack("<II", data[12:20])
+    assert kind == 0x4E4F534A   # "JSON"
+    js = json.loads(data[20:20 + length])
+    rest = data[20 + length:]
+    blob = b""
+    if len(rest) >= 8:
+        size, kind = struct.unpack("<II", rest[:8])
+        assert kind == 0x004E4942   # "BIN"
+        blob = rest[8:8 + size]
+    return js, blob
+
+
+def glb_accessor(js, blob, index):
+    """Accessor ``index`` of a glTF as a numpy array (count, components)."""
+    acc = js["accessors"][index]
+    view = js["bufferViews"][acc["bufferView"]]
+    dtype = {5126: np.float32, 5125: np.uint32, 5123: np.uint16, 5121: np.uint8}[acc["componentType"]]
+    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[acc["type"]]
+    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+    stride = view.get("byteStride", 0) or np.dtype(dtype).itemsize * width
+    raw = np.frombuffer(blob, np.uint8, count=stride * (acc["count"] - 1) + np.dtype(dtype).itemsize * width, offset=start)
+    rows = np.lib.stride_tricks.as_strided(raw, (acc["count"], np.dtype(dtype).itemsize * width), (stride, 1))
+    return np.ascontiguousarray(rows).view(dtype).reshape(acc["count"], width)
+
+
+def from_gltf_axes(v):
+    """glTF's +Y up to Blender's +Z up (the exporter's default conversion)."""
+    v = np.asarray(v)
+    return np.stack([v[:, 0], -v[:, 2], v[:, 1]], axis=1)

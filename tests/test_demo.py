@@ -8,7 +8,7 @@ import pytest
 
 from benchmarks import metrics
 from conftest import ROOT
-from helpers import RENDER_WITHOUT_PELT
+from helpers import RENDER_WITHOUT_PELT, bat_pack
 
 
 def run_demo(out, *extra):
@@ -26,12 +26,19 @@ def load(path):
     return np.asarray(Image.open(path).convert("RGBA"), dtype=np.float32) / 255.0
 
 
+@pytest.fixture(scope="module")
+def head_turn(tmp_path_factory):
+    """One demo run the tests below share: two frames of the head turn, and its saved file."""
+    out = tmp_path_factory.mktemp("demo") / "fur"
+    log = run_demo(out)
+    assert "frame 2/2" in log and (out / "bear.blend").exists()
+    return out
+
+
 @pytest.mark.render
-def test_demo_shows_fur_and_a_turning_head(tmp_path):
-    out = run_demo(tmp_path / "fur")
-    assert "frame 2/2" in out and (tmp_path / "fur" / "bear.blend").exists()
+def test_demo_shows_fur_and_a_turning_head(head_turn, tmp_path):
     run_demo(tmp_path / "bare", "--no-fur")
-    fur = load(tmp_path / "fur" / "bear_0001.png")
+    fur = load(head_turn / "bear_0001.png")
     bare = load(tmp_path / "bare" / "bear_0001.png")
     body = bare[..., 3] > 0.5
     # Fur beyond the bare silhouette: a rim about (projected fur height) wide around the body's outline.
@@ -43,7 +50,7 @@ def test_demo_shows_fur_and_a_turning_head(tmp_path):
     excess = np.maximum(fur[..., 3] - bare[..., 3], 0.0)[~body].sum()
     assert excess > 0.2 * outline.sum(), (excess, outline.sum())
     # the head turns: frames differ far more in the head (top of the body) than in the legs
-    second = load(tmp_path / "fur" / "bear_0002.png")
+    second = load(head_turn / "bear_0002.png")
     rows = np.flatnonzero(body.any(axis=1))   # image rows run top-down
     top, bottom = rows[: len(rows) // 3], rows[-len(rows) // 4:]
     diff = np.abs(second[..., :3] - fur[..., :3]).mean(-1)
@@ -73,11 +80,16 @@ def test_head_turn_with_motion_blur_shows_no_pops(tmp_path):
 
 
 @pytest.mark.render
-def test_saved_bear_renders_the_same_without_pelt(tmp_path):
-    run_demo(tmp_path / "fur")
+def test_a_farm_renders_the_packed_bear_without_pelt(head_turn, tmp_path):
+    # As Flamenco ships a file: packed by Blender Asset Tracer into another folder, the folder it came
+    # from gone, and frame 2 (the head turned) rendered alone on a worker where Pelt was never installed.
+    import shutil
+    source = tmp_path / "studio"
+    shutil.copytree(head_turn, source)
+    packed = bat_pack(source / "bear.blend", tmp_path / "farm")
+    shutil.rmtree(source)
     again = tmp_path / "again.png"
-    r = subprocess.run([sys.executable, "-c", RENDER_WITHOUT_PELT, str(tmp_path / "fur" / "bear.blend"), str(again)],
+    r = subprocess.run([sys.executable, "-c", RENDER_WITHOUT_PELT, str(packed), str(again), "2"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
-    first = load(tmp_path / "fur" / "bear_0001.png")
-    assert np.abs(load(again) - first).mean() < 0.01
+    assert np.abs(load(again) - load(head_turn / "bear_0002.png")).mean() < 0.01

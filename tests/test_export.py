@@ -154,6 +154,63 @@ def test_export_operator_writes_glb_and_lut_and_leaves_the_scene(tmp_path, blend
     np.testing.assert_allclose(lut, ours.reshape(s[1], s[0], 4), atol=0.6 / 255)
 
 
+def test_export_writes_the_skin_normals_and_the_hair_direction_of_every_vertex(tmp_path, blender):
+    # Every exported vertex, shells and fins: its normal is the skin's (the live materials shade every
+    # card with it, so fins do not flash), its _HAIR_TANGENT the coat's hair direction, both as the
+    # live coat has them at that point.
+    import bpy
+    from helpers import attribute, evaluated, from_gltf_axes, glb_accessor, positions, read_glb
+    scene, skin, fur = furry_sphere(shells=4)
+    fur.pelt.lean = 0.5                                      # a combed coat: the tangent leans off the normal
+    blender.addon.fur.sync_geometry(fur)
+    live = evaluated(fur)
+    where = {tuple(p): i for i, p in enumerate(np.round(positions(live), 4))}
+    normal, tangent = attribute(live, "pelt_base_normal"), attribute(live, "pelt_tangent")
+    normal = normal / np.linalg.norm(normal, axis=1, keepdims=True)
+    assert np.median(np.sum(normal * tangent, axis=1)) < 0.95
+    blender.addon.fur.export_gltf(bpy.context, fur, str(tmp_path / "coat.glb"))
+    js, blob = read_glb(tmp_path / "coat.glb")
+    mesh = js["meshes"][next(n["mesh"] for n in js["nodes"] if n["name"] == fur.name)]
+    seen = 0
+    for prim in mesh["primitives"]:
+        a = prim["attributes"]
+        pos, nor, tan = (from_gltf_axes(glb_accessor(js, blob, a[k])) for k in ("POSITION", "NORMAL", "_HAIR_TANGENT"))
+        index = np.array([where[tuple(p)] for p in np.round(pos, 4)])
+        # (Blender stores custom normals relative to each corner's own normal space, coarsest on fin
+        # cards, whose custom normal lies 90 degrees from their face's: up to 0.012 seen, under a degree)
+        np.testing.assert_allclose(nor, normal[index], atol=0.02)
+        np.testing.assert_allclose(tan, tangent[index], atol=2e-3)
+        seen += len(pos)
+    assert seen > 4 * len(skin.data.vertices)
+
+
+def test_export_of_fewer_shells_than_slices_gives_each_its_share_of_the_coat(tmp_path, blender):
+    # 3 of 8 slices drawn: each exported image's alpha is its slice's coverage with that shell's weight
+    # and fill (furgen.shells), 1 - (1 - a)^min(w, 1) (1 - union)^fill, the live material's formula
+    import bpy
+    furgen = blender.furgen
+    from furgen import export as X
+    scene, skin, fur = furry_sphere(shells=8)
+    fur.pelt.render_shells = fur.pelt.viewport_shells = 3
+    s = fur.pelt
+    groups = [blender.addon.arrays.pixels(r.image) for r in s.shell_images]
+    colour = blender.addon.arrays.pixels(s.color_image)
+    depths = np.array(__import__("json").loads(s.slice_depths))
+    order = furgen.draw_order(8)[:3]
+    weights = dict(zip(order, furgen.shell_weights(3, 3, 8)))
+    fills = dict(zip(order, furgen.shell_fills(3, 3, 8, depths)))
+    bpy.context.view_layer.objects.active = fur
+    mesh, stats = blender.addon.fur.bake_to_mesh(bpy.context, fur, export_ready=True)
+    assert len(stats["shell_images"]) == 3
+    for image, k in zip(stats["shell_images"], sorted(order)):
+        a = groups[k // 4][..., k % 4]
+        expected = X.shell_texture(a, colour[..., 3], colour[..., 0], weight=weights[k], fill=fills[k], height=(k + 1) / 8,
+                                   slices=8, root=(0, 0, 0), tip=(1, 1, 1), self_shadow=0.5)[..., 3]
+        got = blender.addon.arrays.pixels(image)[..., 3]
+        np.testing.assert_allclose(got, expected, atol=1.0 / 255 + 1e-6)
+        assert weights[k] > 1.0 and expected.mean() > a.mean()     # each stands for more than its own slice
+
+
 def test_export_refuses_a_coat_without_textures_and_changes_nothing(blender):
     import bpy
     from helpers import datablock_names

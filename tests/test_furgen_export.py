@@ -15,24 +15,32 @@ def test_srgb_encoding_matches_the_standard():
     assert got == pytest.approx([0.0, 0.0, 0.04045, 0.46135, 1.0, 1.0], abs=2e-5)
 
 
-def test_shell_textures_keep_the_coats_coverage_at_any_count():
-    # The drawn shells' alphas composite to the full coat's coverage, per texel, with the weights and
-    # fills Pelt's geometry gives them; at one shell a slice, each shows exactly its slice.
+def test_shell_textures_keep_the_coats_coverage_per_texel_at_any_count():
+    # The drawn shells' alphas composite to the full coat's coverage texel by texel, with the weights
+    # and fills Pelt's geometry gives them. Exact with one shell a slice and with one shell for all;
+    # in between a shell stands for the other slices by their mean share of the union, so a texel
+    # may differ: measured on this coat at most 0.058 (8 and 5 shells), 99 % of texels within 0.037,
+    # the mean within 0.16 %. The bounds below are those with about 10 % to spare.
     tex = furgen.generate(furgen.PRESETS["shaggy"].replace(resolution=32, shells=16), rng=3)
     a = tex.shells[..., 3].astype(np.float64)
     union, bright = tex.color[..., 3], tex.color[..., 0]
     full = 1.0 - np.prod(1.0 - a, axis=0)
     look = dict(root=(0.1, 0.05, 0.02), tip=(0.5, 0.4, 0.3), self_shadow=0.4)
-    for count in (16, 8, 5, 2):
+    for count in (16, 8, 5, 2, 1):
         order = furgen.draw_order(16)[:count]
         weights = furgen.shell_weights(count, count, 16)
         fills = furgen.shell_fills(count, count, 16, furgen.slice_depths(a))
         alphas = [X.shell_texture(a[k], union, bright, weight=w, fill=f, height=(k + 1) / 16, slices=16, **look)[..., 3]
                   for k, w, f in sorted(zip(order, weights, fills))]
         together = 1.0 - np.prod([1.0 - x for x in alphas], axis=0)
+        err = np.abs(together - full)
         if count == 16:
             np.testing.assert_allclose(alphas, a, atol=1e-6)
-        assert together.mean() == pytest.approx(full.mean(), rel=0.01 if count == 16 else 0.05), count
+        if count in (16, 1):
+            assert err.max() < 1e-6, count
+        else:
+            assert err.max() < 0.065 and np.quantile(err, 0.99) < 0.041, (count, err.max(), np.quantile(err, 0.99))
+            assert abs((together - full).mean()) < 0.002 * full.mean() + 1e-9, count
 
 
 def test_shell_texture_colour_is_the_materials():

@@ -234,6 +234,25 @@ def test_fins_weigh_the_grazing_chord_by_the_skins_curvature():
     np.testing.assert_allclose(np.sort(w3), np.sort(w1), rtol=1e-3, atol=1e-4)
 
 
+def test_the_chord_weight_counts_skin_flatter_than_a_hundred_fur_heights_as_flat():
+    # With short fur the cap bites: on the 3 x 1 x 1 ellipsoid R reaches 1.8, and at a fur height of
+    # 0.005 every point flatter than R = 0.5 counts as R = 0.5. The GN weights follow the capped
+    # formula, which differs plainly from the uncapped one there.
+    no_camera()
+    s = sphere(48, 24)
+    s.data.transform(np.diag([3.0, 1.0, 1.0, 1.0]))
+    add_fur(s, shells=2, auto_shells=False, height=0.005)
+    pos, w = fin_weights(s)
+    skin, capped = chord_weights(s.data, 0.005)
+    _, uncapped = chord_weights(s.data, 1e9)
+    at_foot = {tuple(p): x for p, x in zip(np.round(pos, 5), w)}        # fin roots sit on skin points
+    got = np.array([at_foot[tuple(p)] for p in np.round(skin, 5)])
+    np.testing.assert_allclose(got, capped, rtol=2e-3)
+    flat = np.isclose(capped, capped.max(), rtol=1e-4)
+    assert 0.2 * len(capped) < flat.sum() < len(capped)                  # the cap bites on part of the skin
+    assert np.abs(capped - uncapped).max() > 0.1
+
+
 def test_follows_deformation_without_handlers():
     import bpy
     no_camera()
@@ -277,6 +296,27 @@ def test_zero_mask_makes_no_geometry(control):
     assert pos[:, 2].min() > -0.25   # no face of the coat lies wholly where nothing grows
     fur.pelt.density_mask = fur.pelt.length_map = "missing attribute"
     assert len(evaluated(fur).vertices) == full   # a name that does not exist means "grow everywhere"
+
+
+def test_the_density_mask_reaches_every_shell_and_fin_vertex_as_its_value():
+    # the mask thins the fur where it is between 0 and 1: its value travels with each vertex to the
+    # materials (pelt_density), which multiply the coverage by it (see test_materials)
+    no_camera()
+    s = sphere(16, 8)
+    group = s.vertex_groups.new(name="thin")
+    weights = np.array([(0.25, 0.5, 1.0, 0.75)[i % 4] for i in range(len(s.data.vertices))])
+    for i, w in enumerate(weights):
+        group.add([i], float(w), "REPLACE")
+    add_fur(s, shells=3, auto_shells=False, fins=True)
+    fur = coat(s)
+    fur.pelt.density_mask = "thin"
+    me = evaluated(fur)
+    V = len(s.data.vertices)
+    density, weight = attribute(me, A.DENSITY), attribute(me, A.WEIGHT)
+    np.testing.assert_allclose(density[weight > 0].reshape(3, V), np.broadcast_to(weights, (3, V)), atol=1e-6)
+    fin_vertices = weight == 0
+    assert fin_vertices.sum() == 2 * V
+    assert sorted(np.round(np.unique(density[fin_vertices]), 4)) == [0.25, 0.5, 0.75, 1.0]
 
 
 def test_length_map_scales_the_height():
@@ -338,11 +378,14 @@ def test_auto_shell_count_follows_camera_distance(blender):
         w = attribute(me, A.WEIGHT)
         return w[w > 0].sum() / len(s.data.vertices) / 48, len(np.unique(attribute(me, A.HEIGHT)[w > 0]))
 
-    for distance in (1.6, 8.0, 400.0):
-        wanted = float(blender.furgen.needed_shells(0.1, 1.0, focal, distance - 1.0, 1.0, 2, 48))
-        optical, drawn = count(distance)
-        assert drawn == math.ceil(wanted - 1e-4)          # whole shells plus the one coming in
-        assert optical == pytest.approx(1.0, rel=1e-4)    # the weights always add up to every slice
+    for pixels_per_shell in (1.0, 2.5):
+        fur.pelt.pixels_per_shell = pixels_per_shell
+        for distance in (1.6, 4.0, 8.0, 30.0, 400.0):
+            wanted = float(blender.furgen.needed_shells(0.1, 1.0, focal, distance - 1.0, pixels_per_shell, 2, 48))
+            optical, drawn = count(distance)
+            assert drawn == math.ceil(wanted - 1e-4), (pixels_per_shell, distance)   # whole shells plus the one coming in
+            assert optical == pytest.approx(1.0, rel=1e-4)    # the weights always add up to every slice
+    fur.pelt.pixels_per_shell = 1.0
     assert count(400.0)[1] == 2 and count(1.6)[1] == 48
 
 
@@ -395,24 +438,31 @@ def _adaptive_counts(scene, fur, frames):
     return out
 
 
-def _flying_shot(frames, near, far):
-    """A shot of ``frames`` frames whose camera flies from ``far`` to ``near`` at a sphere with an Auto coat."""
+def _flying_shot(frames, near, far, away=False):
+    """A shot of ``frames`` frames whose camera flies from ``far`` to ``near`` (``away``: from ``near``
+    to ``far``) at a sphere with an Auto coat."""
     import bpy
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = 1, frames
     s = sphere(16, 8)
     cam = scene.camera
-    _fly(cam, frames, near=near, far=far)
+    if away:
+        for frame, d in ((1, near), (frames, far)):
+            aim_camera(cam, d)
+            cam.keyframe_insert("location", frame=frame)
+    else:
+        _fly(cam, frames, near=near, far=far)
     add_fur(s, shells=32, auto_shells=True)
     return scene, s, cam, coat(s)
 
 
-def test_stable_topology_over_a_camera_move_in_renders():
-    scene, s, cam, fur = _flying_shot(48, near=3.0, far=20.0)
+@pytest.mark.parametrize("away", [False, True], ids=["towards the camera", "away from the camera"])
+def test_stable_topology_over_a_camera_move_in_renders(away):
+    scene, s, cam, fur = _flying_shot(48, near=3.0, far=20.0, away=away)
     assert fur.pelt.stable_mode == "RENDERS"
     per_frame = _adaptive_counts(scene, fur, range(1, 49))
-    assert per_frame[0] < per_frame[-1]                      # the adaptive coat changes every few frames
-    assert fur.pelt.stable_shells == max(per_frame)          # the stable count is the shot's maximum, not a fixed 32
+    assert (per_frame[0] > per_frame[-1]) == away            # the adaptive coat changes every few frames
+    assert fur.pelt.stable_shells == max(per_frame)          # the shot's maximum: not a fixed 32, nor the last frame's
     with RenderCounts(fur.name) as rc:
         counts = {rc.render(scene, f)[fur.name] for f in range(1, 49, 6)}
     assert len(counts) == 1                                  # renders: one vertex count all shot long
@@ -433,23 +483,96 @@ def test_stable_topology_over_a_camera_move_in_renders():
     assert always == counts
 
 
-def test_stable_count_follows_shot_changes():
+def _still_shot(distance=12.0):
+    """A 10-frame shot of a sphere with an Auto coat, seen by a camera standing ``distance`` away (after
+    the shot, from frame 11 to 20, the camera comes in to 4 units)."""
     import bpy
-    scene, s, cam, fur = _flying_shot(20, near=6.0, far=20.0)
-    first = fur.pelt.stable_shells
-    # the shot gets longer and its camera closer: stale until the next render or save re-measures it
-    aim_camera(cam, 2.5)
-    cam.keyframe_insert("location", frame=30)
-    scene.frame_end = 30
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 10
+    s = sphere(16, 8)
+    for frame, d in ((10, distance), (20, 4.0)):
+        aim_camera(scene.camera, d)
+        scene.camera.keyframe_insert("location", frame=frame)
+    scene.frame_set(1)
+    add_fur(s, shells=32, auto_shells=True)
+    return scene, s, scene.camera, coat(s)
+
+
+def _edit(what, scene, s, cam):
+    """One edit a stable count must follow, and nothing else (the frame range stays, and so on)."""
+    import bpy
+    if what == "camera moved":
+        cam.animation_data_clear()
+        aim_camera(cam, 4.0)
+    elif what == "camera lens":
+        cam.data.lens = 150.0
+    elif what == "surface scaled":
+        s.scale = (2.5, 2.5, 2.5)
+    elif what == "surface mesh edited":
+        from mathutils import Matrix
+        s.data.transform(Matrix.Translation((0.0, -7.0, 0.0)))   # the skin itself nearer the camera
+        s.data.update()
+    elif what == "frame range":
+        scene.frame_end = 20                  # the camera's approach now falls inside the shot
+    elif what == "another scene camera":   # made and measured first: the switch is the only edit
+        other = bpy.data.objects.new("Close", cam.data.copy())
+        scene.collection.objects.link(other)
+        aim_camera(other, 4.0)
+        bpy.context.view_layer.update()
+        F.scan_shot(scene)
+        assert not F.shot_is_stale(scene, F.coats(scene)[0])
+        scene.camera = other
     bpy.context.view_layer.update()
-    assert F.shot_is_stale(scene, fur)
+
+
+@pytest.mark.parametrize("what", ["camera moved", "camera lens", "surface scaled", "surface mesh edited", "frame range",
+                                  "another scene camera"])
+def test_each_edit_that_changes_the_shots_need_makes_it_stale_alone(what):
+    # Each edit on its own: the next render re-measures the shot and builds what the shot now needs
+    # (here more shells: the fur is nearer or larger on screen); until then the count is stale.
+    import bpy
+    scene, s, cam, fur = _still_shot()
+    first = fur.pelt.stable_shells
+    assert not F.shot_is_stale(scene, fur) and first < 32
+    _edit(what, scene, s, cam)
+    assert F.shot_is_stale(scene, fur), what
     with RenderCounts(fur.name) as rc:
-        rc.render(scene, 1)
-    assert fur.pelt.stable_shells > first and not F.shot_is_stale(scene, fur)
-    assert fur.pelt.stable_shells == max(_adaptive_counts(scene, fur, range(1, 31)))
-    # a user-given range counts only its frames
-    fur.pelt.shot_start, fur.pelt.shot_end = 1, 10
+        rendered = rc.render(scene, 1)[fur.name]
+    assert fur.pelt.stable_shells > first and not F.shot_is_stale(scene, fur), (what, first, fur.pelt.stable_shells)
+    expected = max(_adaptive_counts(scene, fur, range(scene.frame_start, scene.frame_end + 1)))
+    assert fur.pelt.stable_shells == expected
+    V = len(evaluated(s).vertices)
+    assert rendered == expected * V + 2 * V
+
+
+def test_an_edit_elsewhere_leaves_the_shot_as_it_was():
+    import bpy
+    bpy.ops.mesh.primitive_cube_add(location=(4.0, 0.0, 0.0))
+    cube = bpy.context.active_object
+    scene, s, cam, fur = _still_shot()
+    cube.scale = (2.0, 1.0, 1.0)
+    cube.data.transform(np.diag([1.0, 2.0, 1.0, 1.0]))
+    cube.data.update()
+    bpy.data.objects["Light"].location.z += 1.0
+    bpy.context.view_layer.update()
+    assert not F.shot_is_stale(scene, fur)
+
+
+def test_a_height_change_measures_the_shot_again_at_once():
+    scene, s, cam, fur = _still_shot()
+    first = fur.pelt.stable_shells
+    fur.pelt.height = 2.5 * fur.pelt.height          # taller fur: more pixels, more shells
+    assert not F.shot_is_stale(scene, fur)
+    assert fur.pelt.stable_shells > first
     assert fur.pelt.stable_shells == max(_adaptive_counts(scene, fur, range(1, 11)))
+
+
+def test_a_user_given_shot_range_counts_only_its_frames():
+    import bpy
+    scene, s, cam, fur = _flying_shot(30, near=2.5, far=20.0)
+    assert fur.pelt.stable_shells == max(_adaptive_counts(scene, fur, range(1, 31)))
+    fur.pelt.shot_start, fur.pelt.shot_end = 1, 10
+    assert fur.pelt.stable_shells == max(_adaptive_counts(scene, fur, range(1, 11))) < max(_adaptive_counts(scene, fur, range(1, 31)))
     assert bpy.ops.pelt.update_shot() == {"FINISHED"}
 
 
@@ -469,9 +592,11 @@ def test_stable_topology_under_an_armature():
     fur = coat(s)
     per_frame = _adaptive_counts(scene, fur, range(1, 49))
     assert len(set(per_frame)) > 1
+    assert fur.pelt.stable_shells == max(per_frame)          # the deformed surface's nearest frame
     with RenderCounts(fur.name) as rc:
         counts = {rc.render(scene, f)[fur.name] for f in range(1, 49, 8)}
-    assert len(counts) == 1
+    V = len(s.data.vertices)
+    assert counts == {max(per_frame) * V + 2 * V}
 
 
 def _weird_meshes():

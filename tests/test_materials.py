@@ -310,6 +310,12 @@ def test_sheen_obeys_shadows(engine):
     fur.pelt.sheen_shadowing = 0.0                                      # the shadow factor switched off
     unshadowed, _, _ = sheen_of(scene, fur, engine, samples=samples, off=dark_occ)   # Sheen 0 is the same build
     assert shaded[lit].mean() == pytest.approx(unshadowed[lit].mean(), rel=0.10)   # lit: within 10 %
+    assert unshadowed[shadow].mean() > 0.7 * free[shadow].mean()                  # off: the shadow is ignored
+    # Sheen in Shadow blends the two linearly: half way, half the shadow's effect
+    fur.pelt.sheen_shadowing = 0.5
+    half, _, _ = sheen_of(scene, fur, engine, samples=samples, off=dark_occ)
+    for where in (shadow, lit):
+        assert half[where].mean() == pytest.approx(0.5 * (shaded[where].mean() + unshadowed[where].mean()), rel=0.12)
 
 
 @pytest.mark.render
@@ -404,6 +410,19 @@ def test_sheen_follows_the_sun():
 
 
 @pytest.mark.render
+def test_the_sheen_scales_with_the_light_down_to_a_dim_one():
+    # sheen / max(irradiance, eps) relit by the renderer: the sheen is linear in the light, a lamp a
+    # thousand times dimmer gives a thousand times less (a floor under the irradiance would cut it)
+    scene, s, fur, sun = setup_scene(sheen_only=True, shells=12, fins=False, light_angle=-40)
+    bright = metrics.luminance(render_image(scene, size=48, samples=4, linear=True)[..., :3])
+    sun.data.energy = 4e-3
+    dim = metrics.luminance(render_image(scene, size=48, samples=4, linear=True)[..., :3])
+    lit = bright > 0.1 * bright.max()
+    assert lit.sum() > 30
+    assert (dim[lit] * 1000.0).mean() == pytest.approx(bright[lit].mean(), rel=0.05)
+
+
+@pytest.mark.render
 def test_higher_shininess_narrows_the_highlight():
     scene, s, fur, sun = setup_scene(sheen_only=True, shells=12, fins=False, light_angle=-40)
     widths = []
@@ -485,6 +504,80 @@ def test_a_fin_stands_for_its_chord_weight_of_optical_depths():
         # the material raises the interpolated texture to w: sample it as the image node does
         assert seen[weight] == pytest.approx((1.0 - (1.0 - linear) ** w).mean(), abs=0.015), (weight, seen)
     assert seen[0.5] < seen[None] - 0.05 and seen[2.5] > seen[None] + 0.05
+
+
+def look_card(fur, x, y, base_normal, fin, density=1.0, **look):
+    """A 1.6-unit card facing +Z at (x, y) wearing ``fur``'s shell material (one slice, at height 1)
+    or its fin material, with the skin normal ``base_normal`` and the coat's look but for ``look``."""
+    from helpers import mesh_object
+    h = 0.8
+    card = mesh_object("Card", [(x - h, y - h, 0), (x + h, y - h, 0), (x + h, y + h, 0), (x - h, y + h, 0)], [(0, 1, 2, 3)])
+    me = card.data
+    me.attributes.new("pelt_uv", "FLOAT2", "CORNER").data.foreach_set("vector", [0, 0, 1, 0, 1, 1, 0, 1])
+    for name, value in (("pelt_height", 1.0), ("pelt_density", density), ("pelt_weight", 1.0), ("pelt_fill", 0.0)):
+        me.attributes.new(name, "FLOAT", "POINT").data.foreach_set("value", [value] * 4)
+    me.attributes.new("pelt_base_normal", "FLOAT_VECTOR", "POINT").data.foreach_set("vector", list(base_normal) * 4)
+    me.materials.append(fur.pelt.fin_material if fin else fur.pelt.shell_materials[0].material)
+    for key, value in fur.items():
+        if key.startswith("pelt_"):
+            card[key] = value
+    for key, value in look.items():
+        card[f"pelt_{key}"] = value
+    return card
+
+
+def _constant(image, rgba):
+    px = np.empty((image.size[1], image.size[0], 4), np.float32)
+    px[:] = rgba
+    image.pixels.foreach_set(px.ravel())
+    image.update()
+    image.pack()
+
+
+@pytest.mark.render
+def test_shells_and_fins_fade_by_their_angles_and_the_density_mask_thins_them():
+    # Cards with the coat's materials and a coverage of 0.5 everywhere, seen straight down (Cycles,
+    # exact transparency). A shell shows min(1, facing / sin(shell fade)) of its coverage, a fin
+    # 1 - min(1, facing / sin(fin fade)), facing = |skin normal . view|; both times the density.
+    import bpy
+    for o in list(bpy.data.objects):
+        if o.type in ("MESH", "LIGHT"):
+            bpy.data.objects.remove(o)
+    bpy.ops.mesh.primitive_plane_add(size=0.5)
+    plane = bpy.context.active_object
+    bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=1, auto_shells=False)
+    fur = F.coat_of(plane)
+    plane.hide_render = fur.hide_render = True
+    _constant(fur.pelt.shell_images[0].image, (0.5, 0.0, 0.0, 0.0))   # slice 0 in the red channel
+    _constant(fur.pelt.color_image, (1.0, 1.0, 1.0, 0.0))              # no union to fill from
+    _constant(fur.pelt.fin_image, (1.0, 1.0, 1.0, 0.5))
+    scene = bpy.context.scene
+    cam = scene.camera
+    cam.data.type, cam.data.ortho_scale = "ORTHO", 8.0
+    cam.location, cam.rotation_euler = (0.0, 0.0, 5.0), (0.0, 0.0, 0.0)
+    scene.render.film_transparent = True
+    black_world(scene)
+
+    def tilted(facing):   # a skin normal at |n . view| = facing to a camera looking down
+        return (0.0, math.sqrt(1.0 - facing * facing), facing)
+
+    deg = math.radians
+    cases = [   # (fin, facing, fade angle in degrees, density)
+        (False, 1.0, 12.0, 1.0), (False, 1.0, 12.0, 0.5), (False, 0.3, 40.0, 1.0), (False, 0.1, 40.0, 1.0),
+        (False, 0.15, 12.0, 1.0), (True, 0.0, 25.0, 1.0), (True, 0.2, 25.0, 1.0), (True, 0.2, 60.0, 1.0),
+        (True, 0.5, 25.0, 1.0), (True, 0.0, 25.0, 0.5)]
+    for i, (fin, facing, fade, density) in enumerate(cases):
+        x, y = -3.0 + 2.0 * (i % 4), 2.0 - 2.0 * (i // 4)
+        key = "fin_fade_angle" if fin else "shell_fade_angle"
+        look_card(fur, x, y, tilted(facing), fin, density, **{key: deg(fade)})
+    img = render_image(scene, size=128, samples=16, engine="CYCLES", linear=True)
+    for i, (fin, facing, fade, density) in enumerate(cases):
+        x, y = -3.0 + 2.0 * (i % 4), 2.0 - 2.0 * (i // 4)
+        col, row = int(round(64 + x * 16)), int(round(64 + y * 16))   # 16 px a unit, row 0 at the bottom
+        alpha = img[row - 8:row + 9, col - 8:col + 9, 3].mean()
+        ramp = min(1.0, facing / math.sin(deg(fade)))
+        expected = 0.5 * density * ((1.0 - ramp) if fin else ramp)
+        assert alpha == pytest.approx(expected, abs=0.02), (fin, facing, fade, density, alpha, expected)
 
 
 def skin_material(obj, rgb=(0.035, 0.022, 0.014)):

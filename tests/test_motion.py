@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from helpers import RENDER_WITHOUT_PELT, activate, attribute, evaluated, positions, render_image, sphere
+from helpers import RENDER_WITHOUT_PELT, activate, bat_pack, attribute, evaluated, positions, render_image, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
@@ -117,11 +117,20 @@ def test_droop_bends_the_tips_down_along_the_skin_roots_stay_and_the_sheen_follo
 
 def test_droop_and_wind_add_to_inertia_and_the_state_holds_only_the_springs():
     import bpy
-    s, fur = furry(droop=1.0)
+    s, fur = furry(droop=0.5, wind=0.5)
     twin, still = still_twin(s)
-    droop_only = positions(evaluated(fur)) - positions(evaluated(still))
-    fur.pelt.motion_inertia = 1.0                  # a still surface: no lag, the droop stays
-    np.testing.assert_allclose(positions(evaluated(fur)) - positions(evaluated(still)), droop_only, atol=1e-6)
+    bpy.context.scene.frame_set(7)
+    without = positions(evaluated(fur)) - positions(evaluated(still))
+    assert np.abs(without).max() > 0.1 * HEIGHT
+    fur.pelt.motion_wind = 0.0
+    droop_alone = positions(evaluated(fur)) - positions(evaluated(still))
+    assert np.abs(without - droop_alone).max() > 0.01 * HEIGHT    # the wind adds its own part
+    fur.pelt.motion_wind = 0.5
+    fur.pelt.motion_inertia = 1.0                  # a still surface: no lag, droop and wind stay as they were
+    for frame in range(1, 8):                      # (the simulation runs from the start)
+        bpy.context.scene.frame_set(frame)
+        evaluated(fur)
+    np.testing.assert_allclose(positions(evaluated(fur)) - positions(evaluated(still)), without, atol=1e-6)
     tree = fur.modifiers[MO.MODIFIER].node_group
     out = next(n for n in tree.nodes if n.bl_idname == "GeometryNodeSimulationOutput")
     names, node = set(), out.inputs["Geometry"].links[0].from_node
@@ -180,6 +189,60 @@ def test_inertia_lags_and_settles_as_the_numpy_spring_does(blender):
     assert lag.max() > 0.1 * HEIGHT and lag[-5:].max() < 0.1 * lag.max()   # and settle
 
 
+def test_droop_follows_world_gravity_on_a_turned_and_scaled_surface():
+    # The surface turned on its side and scaled 3x: the tips still sag towards world -Z, by the droop
+    # times the fur's world height (3x its local height), and the coat's local offsets equal the
+    # unscaled coat's turned into the surface's frame.
+    import math
+    import bpy
+    s, fur = furry(droop=1.0)
+    twin, still = still_twin(s)
+    for obj in (s, twin):
+        obj.rotation_euler = (math.radians(90.0), 0.0, 0.0)
+        obj.scale = (3.0, 3.0, 3.0)
+    bpy.context.view_layer.update()
+    me = evaluated(fur)
+    world = np.array(fur.matrix_world)
+    moved_local = positions(me) - positions(evaluated(still))
+    moved = moved_local @ world[:3, :3].T
+    height = attribute(me, A.HEIGHT)
+    normal_world = attribute(me, A.BASE_NORMAL) @ world[:3, :3].T
+    normal_world /= np.linalg.norm(normal_world, axis=1, keepdims=True)
+    tips = height > 0.99
+    gravity = np.array([0.0, 0.0, -1.0])
+    along_skin = gravity - normal_world * (normal_world @ gravity)[:, None]   # gravity's part along the skin
+    np.testing.assert_allclose(moved[tips], 3.0 * HEIGHT * along_skin[tips], atol=2e-3 * HEIGHT)
+    assert np.linalg.norm(moved[tips], axis=1).max() > 2.5 * HEIGHT          # in world units: 3x the local height
+
+
+def test_inertia_follows_a_surface_carried_through_the_world_by_its_parent(blender):
+    # Nothing on the surface itself moves: an empty it is parented to does. The tips lag in world
+    # space as furgen's spring says, for the world motion of the surface.
+    import bpy
+    motion = blender.furgen.motion
+    s, fur = furry(inertia=1.0, spring=2.0, damping=0.2)
+    twin, still = still_twin(s)
+    carrier = bpy.data.objects.new("Carrier", None)
+    bpy.context.scene.collection.objects.link(carrier)
+    for obj in (s, twin):
+        obj.parent = carrier
+    carrier.scale = (2.0, 2.0, 2.0)
+    scene = bpy.context.scene
+    scene.render.fps = 24
+    key_location(carrier, [(1, (0.0, 0.0, 0.0)), (9, (0.8, 0.0, 0.0))])   # 0.1 a frame in the world
+    o, v = np.zeros((1, 3)), np.zeros((1, 3))
+    for frame in range(1, 13):
+        scene.frame_set(frame)
+        me = evaluated(fur)
+        tips = attribute(me, A.HEIGHT) > 0.99
+        seen = ((positions(me) - positions(evaluated(still)))[tips] @ np.array(fur.matrix_world)[:3, :3].T).mean(axis=0)
+        if frame > 1:
+            step = np.array([[0.1, 0.0, 0.0]]) if frame <= 9 else np.zeros((1, 3))
+            o, v = motion.spring_step(o, v, step, 1 / 24, 2.0, 0.2, 2.0 * HEIGHT)
+        np.testing.assert_allclose(seen, o[0], atol=4e-4)
+    assert np.abs(o).max() > 0.05 * HEIGHT
+
+
 # --- stable at the extremes -----------------------------------------------------------------------
 
 EXTREMES = {
@@ -222,22 +285,26 @@ def test_frame_jumps_skips_and_a_late_start_frame_stay_bounded():
 
 
 def test_a_changed_vertex_count_restarts_the_motion_with_a_warning():
+    # The state is kept per surface vertex: when the count changes it starts again from rest, so on
+    # the frame of the change the coat is exactly the still coat (a state carried over by index would
+    # hold tips where other vertices had them).
     import bpy
     s, fur = furry(inertia=1.0)
     scene = bpy.context.scene
-    key_location(s, [(1, (0, 0, 0)), (6, (2.0, 0, 0))])
+    key_location(s, [(1, (0, 0, 0)), (8, (2.0, 0, 0))])
+    twin, still = still_twin(s)
     for frame in range(1, 5):
         scene.frame_set(frame)
-    evaluated(fur)
-    sub = s.modifiers.new("More", "SUBSURF")     # the surface gains vertices mid-animation
-    sub.levels = 1
+        evaluated(fur)
+    assert deviation(fur, still).max() > 0.1 * HEIGHT              # lagging before the change
+    for obj in (s, twin):                                          # the surface gains vertices mid-animation
+        obj.modifiers.new("More", "SUBSURF").levels = 1
     scene.frame_set(5)
-    me = evaluated(fur)
-    assert np.isfinite(positions(me)).all()
+    assert deviation(fur, still).max() < 1e-5                     # restarted from rest
     warnings = [w.message for w in fur.modifiers[MO.MODIFIER].node_warnings]
     assert any("vertex count changed" in m for m in warnings), warnings
     scene.frame_set(6)
-    assert np.isfinite(positions(evaluated(fur))).all()
+    assert 0.0 < deviation(fur, still).max() <= HEIGHT * (1 + 1e-4)   # and runs on from there
 
 
 def test_the_coat_removed_and_added_again_mid_animation_starts_clean():
@@ -294,11 +361,14 @@ def test_a_baked_frame_renders_alone_without_pelt_as_it_played(tmp_path):
     here = render_image(scene, size=48, samples=1)
     scene.render.image_settings.file_format = "PNG"
     bpy.ops.wm.save_mainfile()
-    farm = tmp_path / "farm"
-    farm.mkdir()
-    shutil.copy(path, farm / "baked.blend")   # the file alone, as a farm gets it: the bake travels inside
+    # packed as a farm ships it (Blender Asset Tracer), the studio's folder gone: the bake travels inside
+    studio = tmp_path / "studio"
+    studio.mkdir()
+    shutil.copy(path, studio / "baked.blend")
+    packed = bat_pack(studio / "baked.blend", tmp_path / "farm")
+    shutil.rmtree(studio)
     out = tmp_path / "farm.png"
-    r = subprocess.run([sys.executable, "-c", RENDER_WITHOUT_PELT, str(farm / "baked.blend"), str(out)],
+    r = subprocess.run([sys.executable, "-c", RENDER_WITHOUT_PELT, str(packed), str(out)],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     img = bpy.data.images.load(str(out))
@@ -308,7 +378,7 @@ def test_a_baked_frame_renders_alone_without_pelt_as_it_played(tmp_path):
     assert (here[..., 3] > 0.5).mean() > 0.1
     assert np.abs(there - here).mean() < 0.01
     # and the coat itself, vertex for vertex: the lag of the played frame, not a fresh start
-    r = subprocess.run([sys.executable, "-c", EVALUATE_WITHOUT_PELT, str(farm / "baked.blend"), fur.name, str(tmp_path / "farm.npy")],
+    r = subprocess.run([sys.executable, "-c", EVALUATE_WITHOUT_PELT, str(packed), fur.name, str(tmp_path / "farm.npy")],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     np.testing.assert_allclose(np.load(tmp_path / "farm.npy"), played, atol=1e-5)

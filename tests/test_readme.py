@@ -1,9 +1,9 @@
 """Every command the README shows runs, as written, in a fresh process, on this test run's Blender line.
 
-Allowed substitutions: a smaller resolution, fewer samples and frames, and a temporary output folder
-(``out/`` becomes one). The 4.5 line uses the README's selector: ``LINE=4.5`` on make, ``.venv-4.5/``
-for ``.venv/``. ``make test`` (and its per-line targets) is what CI runs (.ci/run), not a test. There is
-no ``blender`` binary here: its commands run their closest equivalent, said in each runner.
+Allowed substitutions: a smaller resolution, fewer samples and frames, a smaller selection of tests
+(``TESTS=``), and a temporary output folder (``out/`` becomes one). The 4.5 line uses the README's
+selector: ``LINE=4.5`` on make, ``.venv-4.5/`` for ``.venv/``. There is no ``blender`` binary here: its
+commands run their closest equivalent, said in each runner.
 """
 
 import os
@@ -131,13 +131,21 @@ def run_demo_script(cmd, tmp):
     assert list(tmp.rglob("bear*.png"))
 
 
-def ci_runs_it(cmd, tmp):
+def run_make_test(cmd, tmp):
+    # the command as written, with a smaller selection of tests (TESTS=, as DEMO_ARGS= narrows the
+    # demo): it sets up every Blender line it names and runs pytest on each, and CI runs it as it is
+    selection = "tests/test_metrics.py"
+    r = run(f"{cmd} TESTS={selection}", tmp, timeout=1800)
+    lines = re.findall(r"== Blender (\S+) ==", r.stdout)
+    expected = {"make test": ["5.0", "4.5"], "make test-5.0": ["5.0"], "make test-4.5": ["4.5"]}[cmd.replace(" LINE=4.5", "")]
+    assert sorted(lines) == sorted(expected), r.stdout
+    assert len(re.findall(r"\d+ passed", r.stdout)) == len(expected), r.stdout
     ci = (ROOT / ".ci" / "run").read_text()
-    assert "make test" in ci
+    assert re.search(r"^make test$", ci, flags=re.M), ci
 
 
 RUNNERS = [   # (pattern, runner): every README command must match one
-    (r"make (test|test-5\.0|test-4\.5)( LINE=4\.5)?$", ci_runs_it),
+    (r"make (test|test-5\.0|test-4\.5)( LINE=4\.5)?$", run_make_test),
     (r"make demo( LINE=4\.5)?$", run_make_demo),
     (r"make build( LINE=4\.5)?$", run_make_build),
     (r"make install( LINE=4\.5)?$", run_make_install),
@@ -170,7 +178,6 @@ def test_readme_command_runs_as_written(cmd, tmp_path):
     runner_for(cmd)(cmd, tmp_path)
 
 
-def test_readme_example_script_is_short_and_enables_pelt():
-    code = python_example()
-    assert len(code.strip().splitlines()) <= 14
-    assert 'addon_utils.enable("bl_ext.user_default.pelt", default_set=True)' in code
+def test_readme_example_script_is_short():
+    # (that it works as written, in a fresh process, is test_readme_command_runs_as_written's)
+    assert len(python_example().strip().splitlines()) <= 14

@@ -56,10 +56,18 @@ def test_proxy_is_one_inside_out_shell_at_half_height_seen_by_shadows_only():
     mat = fur.pelt.shadow_material
     assert set(me.materials[p.material_index].name for p in me.polygons) == {mat.name}
     assert mat.use_backface_culling_shadow and mat.use_transparent_shadow
-    # it follows the coat's settings and the surface
+    # it follows the coat's settings and the surface (a child of it: scaled with it in the world)
     fur.pelt.height = 0.4
     s.scale = (2.0, 2.0, 2.0)
-    assert np.allclose(np.linalg.norm(proxy_mesh(fur)[0], axis=1), 1.0 + 0.5 * 0.4, atol=2e-3)
+    import bpy
+    bpy.context.view_layer.update()
+    local = proxy_mesh(fur)[0]
+    assert np.allclose(np.linalg.norm(local, axis=1), 1.0 + 0.5 * 0.4, atol=2e-3)
+    world = local @ np.array(proxy.matrix_world)[:3, :3].T + np.array(proxy.matrix_world)[:3, 3]
+    assert np.allclose(np.linalg.norm(world - np.array(s.matrix_world.translation), axis=1), 2.0 * (1.0 + 0.5 * 0.4), atol=4e-3)
+    s.data.transform(np.diag([1.5, 1.5, 1.5, 1.0]))          # and the surface's own mesh
+    s.data.update()
+    assert np.allclose(np.linalg.norm(proxy_mesh(fur)[0], axis=1), 1.5 + 0.5 * 0.4, atol=3e-3)
 
 
 def test_modes_switch_cleanly_and_remove_leaves_nothing():
@@ -126,8 +134,8 @@ def _stage(height):
 @pytest.mark.parametrize("engine", ["EEVEE", "CYCLES"])
 def test_proxy_shadows_the_ground_not_the_coat(engine):
     # the proxy's shadow on the ground reaches past the skin's, most of the way to the full coat's
-    # (measured 70 of the 99 extra shadowed pixels in EEVEE), and the coat's lit side looks as it does
-    # with no fur shadows: the proxy does not shadow the coat it stands for
+    # (more than half its extra shadowed pixels: 70 of 105 seen in EEVEE, 68 of 120 in Cycles), and the
+    # coat's lit side looks as it does with no fur shadows: the proxy does not shadow the coat it stands for
     scene, s, fur = _stage(0.35)
     samples = 4 if engine == "EEVEE" else 16
     shots = {}
@@ -146,7 +154,7 @@ def test_proxy_shadows_the_ground_not_the_coat(engine):
         return int((low < 0.4 * np.percentile(low, 95)).sum())
 
     extra, proxy_extra = shadowed(full) - shadowed(none), shadowed(proxy) - shadowed(none)
-    assert extra > 40 and 0.4 * extra < proxy_extra < 1.3 * extra, (shadowed(none), shadowed(proxy), shadowed(full))
+    assert extra > 40 and 0.5 * extra < proxy_extra < 1.3 * extra, (shadowed(none), shadowed(proxy), shadowed(full))
 
 
 def lum_of(im):

@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from helpers import activate, evaluated, mesh_object, positions, sphere
+from helpers import activate, attribute, evaluated, mesh_object, positions, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
@@ -194,13 +194,55 @@ def test_only_the_work_a_change_needs_is_redone_with_two_coats_sharing():
     assert F.WORK["textures"] == F.WORK["lut"] == F.WORK["materials"] == 0
 
 
-def test_renders_and_saves_finish_a_pending_rebake(tmp_path):
+@pytest.mark.parametrize("how", ["save", "render"])
+def test_renders_and_saves_finish_a_pending_rebake(how, tmp_path):
+    import bpy
+    from helpers import RenderCounts
+    fur = add_fur(sphere(8, 4))
+    old = shell_pixels(fur)
+    fur.pelt.seed = 4
+    assert L.busy() and fur.pelt.texture_key != F.texture_key(fur)
+    if how == "save":
+        bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "coat.blend"))
+    else:
+        with RenderCounts(fur.name) as rc:
+            rc.render(bpy.context.scene)
+    assert not L.busy() and fur.pelt.texture_key == F.texture_key(fur)
+    assert not np.array_equal(shell_pixels(fur), old)
+
+
+def test_the_live_timer_waits_for_the_setting_to_rest_then_bakes_in_steps():
+    # the timer function Blender calls (background mode runs no timers, so the test calls it as
+    # Blender would: each time it returns its next interval, until it returns None)
     import bpy
     fur = add_fur(sphere(8, 4))
-    fur.pelt.seed = 4
-    assert L.busy()
-    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "coat.blend"))
-    assert not L.busy() and fur.pelt.texture_key == F.texture_key(fur)
+    F.WORK.clear()
+    fur.pelt.seed = 6
+    assert bpy.app.timers.is_registered(L._timer)
+    start = time.monotonic()
+    calls = 0
+    while True:
+        interval = L._timer()
+        calls += 1
+        if F.WORK["textures"] == 0:
+            assert time.monotonic() - start < L.DEBOUNCE + 0.5 or L._running   # nothing baked before it rests
+        if interval is None:
+            break
+        assert interval == L.TICK
+        time.sleep(interval)
+    assert time.monotonic() - start >= L.DEBOUNCE and calls > L.DEBOUNCE / L.TICK
+    assert F.WORK["textures"] == 1 and fur.pelt.texture_key == F.texture_key(fur) and not L.busy()
+    bpy.app.timers.unregister(L._timer) if bpy.app.timers.is_registered(L._timer) else None
+
+
+def test_bake_textures_asked_for_then_a_setting_changed_bakes_everything_once_for_the_new_setting():
+    fur = add_fur(sphere(8, 4))
+    F.WORK.clear()
+    L.request(fur, delay=0.0, force=True)      # Bake Textures clicked ...
+    fur.pelt.seed = 8                          # ... and a strand setting changed before it ran
+    L.flush()
+    assert F.WORK["textures"] == 1 and F.WORK["lut"] == 1 and F.WORK["materials"] == 1   # still forced: everything, once
+    assert fur.pelt.texture_key == F.texture_key(fur) and fur.pelt.seed == 8
 
 
 # --- presets ---------------------------------------------------------------------------------------
@@ -237,11 +279,41 @@ def test_presets_menu_applies_furgens_and_the_users_own(tmp_path, blender):
     assert P.user_presets() == []
 
 
-@pytest.mark.parametrize("text", [
+def _look_out_of_range(look, settings):
+    """A preset file for every look setting and each of its limits, one value just beyond it."""
+    props = settings.bl_rna.properties
+    texts = []
+    for key in look:
+        for value in (props[key].hard_min - 0.5, props[key].hard_max + 0.5):
+            if abs(value) < 1e30:
+                texts.append(f'{{"a": {{"params": {{}}, "look": {{"{key}": {value!r}}}}}}}')
+    return texts
+
+
+GARBAGE = [
     "{garbage", "[1, 2]", '{"a": 1}', '{"a": {"params": {"density": -1}}}', '{"a": {"params": {"wool": 1}}}',
     '{"a": {"params": {"tilt": {"kind": "texture", "a": 0, "b": 1}}}}', '{"a": {"params": {}, "look": {"self_shadow": 7}}}',
-    '{"a": {"params": {}, "look": {"sparkle": 1}}}',
-])
+    '{"a": {"params": {}, "look": {"sparkle": 1}}}', '{"a": {"params": {}, "extra": 1}}', '{"a": {"params": {}, "look": 3}}',
+    '{"a": {"params": {}, "look": {"sheen_strength": true}}}', '{"a": {"params": {"tilt": {"kind": "wobbly", "a": 0, "b": 1}}}}',
+]
+
+
+def test_every_look_setting_has_its_range_checked_in_a_preset(blender):
+    import tempfile
+    from pathlib import Path
+    LOOK = P.LOOK
+    fur = add_fur(sphere(8, 4))
+    texts = _look_out_of_range(LOOK, fur.pelt)
+    assert len(texts) >= len(LOOK)                      # at least one limit a setting
+    assert {key for key in LOOK if any(f'"{key}"' in t for t in texts)} == set(LOOK)
+    for text in texts:
+        path = Path(tempfile.mkdtemp()) / "bad.json"
+        path.write_text(text)
+        with pytest.raises(ValueError, match="out of range"):
+            P.read(str(path), fur.pelt)
+
+
+@pytest.mark.parametrize("text", GARBAGE)
 def test_a_garbage_preset_file_is_refused_and_leaves_the_scene_unchanged(text, tmp_path):
     import bpy
     fur = add_fur(sphere(8, 4))
@@ -343,7 +415,16 @@ def test_paint_comb_starts_from_the_comb_angle_and_the_painted_direction_leans_t
     rgba = np.tile(np.array([0.5, 1.0, 0.5, 1.0], np.float32), len(s.data.loops))   # paint +V everywhere
     attr.data.foreach_set("color", rgba)
     s.data.update()
-    assert np.abs(positions(evaluated(fur)) - lean_u).max() > 1e-3
+    # every hair now leans along the surface's +V direction (dP/dv), no longer along +U
+    me = evaluated(fur)
+    tangent, normal = attribute(me, "pelt_tangent"), attribute(me, "pelt_base_normal")
+    side = tangent - normal * (tangent * normal).sum(1, keepdims=True)
+    p = positions(me)
+    dpdv = np.stack([np.zeros(len(p)), np.zeros(len(p)), np.ones(len(p))], axis=1)   # a UV sphere's v runs up, pole to pole
+    dpdv -= normal * (dpdv * normal).sum(1, keepdims=True)
+    ok = (np.linalg.norm(dpdv, axis=1) > 0.3) & (np.linalg.norm(side, axis=1) > 1e-3)
+    cos = (side[ok] * dpdv[ok]).sum(1) / (np.linalg.norm(side[ok], axis=1) * np.linalg.norm(dpdv[ok], axis=1))
+    assert ok.sum() > 50 and np.median(cos) > 0.95, np.median(cos)
 
 
 # --- never leave a mess -----------------------------------------------------------------------------
@@ -448,24 +529,25 @@ class _Layout:
         assert key in data.bl_rna.properties, key
         self.seen.append(key)
 
-    def prop_search(self, data, key, search_data, search_key, **_k):
-        assert key in data.bl_rna.properties and search_key in search_data.bl_rna.properties
+    def template_ID(self, data, key, **_k):
         self.seen.append(key)
 
-    def template_ID(self, data, key, **_k):
+    def prop_search(self, data, key, search_data, search_key, **_k):
+        assert key in data.bl_rna.properties and search_key in search_data.bl_rna.properties
         self.seen.append(key)
 
     def operator(self, idname, **_k):
         import bpy
         module, name = idname.split(".")
         assert hasattr(getattr(bpy.ops, module), name), idname
+        self.seen.append(f"op:{idname}")
 
         class _Props:
             pass
         return _Props()
 
-    def menu(self, *_a, **_k):
-        pass
+    def menu(self, name, **_k):
+        self.seen.append(f"menu:{name}")
 
     def label(self, *_a, **_k):
         pass
@@ -474,29 +556,50 @@ class _Layout:
         pass
 
 
-def test_the_panel_shows_every_setting_and_only_the_fields_a_mode_needs(blender):
-    import bpy
-    panel = blender.addon.panel
-    fur = add_fur(sphere(8, 4))
-    fur.pelt.auto_shells = False
+def _drawn(panel, fur, context=None):
+    """Every property key the coat's panels draw in its present state (and the main panel's menu)."""
     seen = []
-    fur.pelt.motion_inertia = 0.5
+    layout = _Layout(seen)
+    if context is not None:
+        panel._draw_main(layout, context)
     for draw in (panel._draw_coat, panel._draw_strands, panel._draw_look, panel._draw_motion):
         draw(_Layout(seen), fur)
-    for key in ("height", "viewport_shells", "render_shells", "fins", "fur_shadows", "density_mask", "length_map",
-                "comb_angle", "density", "resolution", "slices", "seed", "color_variation", "root_color", "tip_color",
-                "self_shadow", "sheen_strength", "shininess", "shell_fade_angle", "fin_fade_angle", "motion_droop",
-                "motion_gravity", "motion_wind", "motion_wind_direction", "motion_gust_size", "motion_gust_speed",
-                "motion_inertia", "motion_spring", "motion_damping", "motion_stiffness"):
-        assert key in seen, key
-    assert seen.count("mode") == len(SP.NAMES)
+    return seen
+
+
+def test_the_panel_shows_every_setting_and_only_the_fields_a_mode_needs(blender):
+    # Every setting a user may change (every property not hidden) is drawn in some state of the
+    # panel: Auto on and off, stable topology on, culling on, motion on. The per-strand groups show
+    # their mode, and only the fields that mode needs.
+    import bpy
+    from types import SimpleNamespace
+    panel = blender.addon.panel
+    fur = add_fur(sphere(8, 4))
+    seen = set()
+    context = SimpleNamespace(active_object=fur)
+    fur.pelt.motion_inertia = fur.pelt.motion_droop = fur.pelt.motion_wind = 0.5
+    fur.pelt.camera_culling = True
+    for auto in (True, False):
+        fur.pelt.auto_shells = auto
+        seen |= set(_drawn(panel, fur, context))
+    groups = set(SP.NAMES)
+    settings = {p.identifier for p in fur.pelt.bl_rna.properties if p.identifier != "rna_type" and not p.is_hidden}
+    missing = settings - groups - seen - {"preset", "name"}   # (name: every PropertyGroup's own)
+    assert not missing, missing
+    assert "menu:PELT_MT_presets" in seen                       # the Preset setting is the menu at the top
+    for op in ("pelt.update_shot", "pelt.paint_comb", "pelt.paint_length", "pelt.paint_density", "pelt.bake_motion"):
+        assert f"op:{op}" in seen, op
+    seen_list = _drawn(panel, fur)
+    assert seen_list.count("mode") == len(SP.NAMES)
     # bear: thickness_base is log-normal, thickness_tip fixed: each shows its own fields
-    assert {"median", "sigma", "value", "minimum", "maximum", "mean", "deviation"} <= set(seen)
-    seen.clear()
+    assert {"median", "sigma", "value", "minimum", "maximum", "mean", "deviation"} <= set(seen_list)
     for name in SP.NAMES:
         getattr(fur.pelt, name).mode = "FIXED"
-    panel._draw_strands(_Layout(seen), fur)
-    assert not {"median", "sigma", "minimum", "maximum", "mean", "deviation", "image"} & set(seen)
+    only = []
+    panel._draw_strands(_Layout(only), fur)
+    assert not {"median", "sigma", "minimum", "maximum", "mean", "deviation", "image"} & set(only)
+    fur.pelt.stable_mode = "OFF"                                  # no shot to measure: no shot controls
+    assert "shot_start" not in _drawn(panel, fur)
     for cls in ("PELT_PT_fur", "PELT_PT_coat", "PELT_PT_strands", "PELT_PT_look", "PELT_PT_motion", "PELT_PT_view3d_fur",
                 "PELT_PT_view3d_coat"):
         assert hasattr(bpy.types, cls), cls
@@ -504,6 +607,22 @@ def test_the_panel_shows_every_setting_and_only_the_fields_a_mode_needs(blender)
         for prop in settings.bl_rna.properties:
             if prop.identifier != "rna_type" and not prop.is_hidden:
                 assert prop.name and prop.description, f"{settings.bl_rna.identifier}.{prop.identifier}"
+
+
+def test_a_new_uv_map_keeps_the_texels_their_size_on_the_surface():
+    # a second UV map at half the scale of the first: the coat follows it with twice the tiles per UV unit
+    fur = add_fur(sphere(8, 4))
+    s = fur.pelt.surface
+    first = s.data.uv_layers[0]
+    half = s.data.uv_layers.new(name="Half")
+    uv = np.empty(len(s.data.loops) * 2, np.float32)
+    first.data.foreach_get("uv", uv)
+    half.data.foreach_set("uv", uv * 0.5)
+    scale = fur.pelt.uv_scale
+    fur.pelt.uv_map = "Half"
+    assert fur.pelt.uv_scale == pytest.approx(2 * scale, rel=1e-4)
+    got = attribute(evaluated(fur), "pelt_uv").reshape(-1, len(s.data.loops), 2)[0]
+    np.testing.assert_allclose(got, uv.reshape(-1, 2) * 0.5 * fur.pelt.uv_scale, rtol=1e-4, atol=1e-5)
 
 
 @pytest.mark.render
@@ -532,12 +651,29 @@ def test_an_appended_coat_renders_the_same_in_the_new_file(tmp_path):
     assert np.abs(there - here).mean() < 0.01
 
 
-def test_add_fur_and_bake_textures_clicked_in_the_ui_bake_in_steps(blender):
-    # A click runs the operators' invoke, which background mode never calls (no event): what invoke
-    # calls is tested here, F.create(defer=True) and a forced live request.
+def _invoke(operator_class, **props):
+    """Run ``operator_class.invoke`` as a click would (background mode never calls invoke: Blender runs
+    execute even for INVOKE_DEFAULT without a window), on a stand-in holding the operator's settings."""
     import bpy
+    from types import SimpleNamespace
+    settings = {k: v.keywords.get("default") for k, v in vars(operator_class).get("__annotations__", {}).items()}
+    op = SimpleNamespace(**dict(settings, **props))
+    reports = []
+    op.report = lambda kind, text: reports.append((kind, text))
+    if hasattr(operator_class, "run"):
+        op.run = operator_class.run.__get__(op)
+    return operator_class.invoke(op, bpy.context, None), reports
+
+
+def test_add_fur_and_bake_textures_invoked_bake_in_timer_steps(blender):
+    # What a click runs (the operators' invoke): the coat at once, its bake later in timer steps.
+    import bpy
+    ops = blender.addon.operators
     s = sphere(8, 4, name="Clicked")
-    fur = F.create(bpy.context, s, preset="bear", overrides={"resolution": 32}, defer=True)
+    activate(s)
+    result, reports = _invoke(ops.PELT_OT_add_fur, preset="bear", resolution=32)
+    fur = F.coat_of(s)
+    assert result == {"FINISHED"} and "in steps" in reports[-1][1]
     assert fur is not None and not fur.pelt.shell_images and L.busy()   # the coat is there, its bake to come
     steps = 0
     while L.busy():
@@ -545,12 +681,16 @@ def test_add_fur_and_bake_textures_clicked_in_the_ui_bake_in_steps(blender):
         steps += 1
     assert steps >= 6 and fur.pelt.shell_images and len(evaluated(fur).vertices) > 0
     F.WORK.clear()
-    L.request(fur, delay=0.0, force=True)
-    assert F.WORK["textures"] == 0
+    activate(fur)
+    result, reports = _invoke(ops.PELT_OT_bake_textures)
+    assert result == {"FINISHED"} and F.WORK["textures"] == 0 and L.busy()
     L.flush()
     assert F.WORK["textures"] == 1 and F.WORK["lut"] == 1   # forced: everything again
-    ops = blender.addon.operators
-    assert "invoke" in vars(ops.PELT_OT_add_fur) and "invoke" in vars(ops.PELT_OT_bake_textures)
+    fur.pelt.length.minimum, fur.pelt.length.maximum = 0.9, 0.5
+    fur.pelt.length.mode, fur.pelt.length.distribution = "RANDOM", "UNIFORM"
+    L.clear()
+    result, reports = _invoke(ops.PELT_OT_bake_textures)          # a bad setting: said at once, nothing queued
+    assert result == {"CANCELLED"} and reports[-1][0] == {"ERROR"} and not L.busy()
 
 
 def test_undo_and_redo_of_add_and_remove_leave_a_whole_coat():
