@@ -7,9 +7,9 @@ from bpy.app.handlers import persistent
 
 @persistent
 def pelt_depsgraph_changed(scene, depsgraph):
-    """Lights added or removed: refresh the sheen. The camera or a surface edited: the shots' stable
-    counts are stale (re-measured before the next render or save, not now: frame changes do not come
-    here, only edits do). A changed frame range or scene camera shows in the shot's signature."""
+    """Lights added or removed: refresh the sheen. The camera or a surface moved or reshaped: the shots'
+    stable counts are stale (re-measured before the next render or save, not now: frame changes do
+    not come here, only edits do). A changed frame range or scene camera shows in the shot's signature."""
     from . import fur
     furs = fur.coats(scene)
     if not furs:
@@ -22,7 +22,10 @@ def pelt_depsgraph_changed(scene, depsgraph):
     for f in furs:
         if f.pelt.surface is not None:
             watched.add(f.pelt.surface.as_pointer())
-    if any(u.id.original.as_pointer() in watched for u in depsgraph.updates):
+    # a moved or reshaped camera or surface; not a redraw of their shading, which a full update
+    # (animation data cleared, another scene camera) also lists for every object
+    if any(u.id.original.as_pointer() in watched and (u.is_updated_geometry or u.is_updated_transform)
+           for u in depsgraph.updates):
         for f in furs:
             if f.pelt.scanned_shot:
                 f.pelt.scanned_shot = ""

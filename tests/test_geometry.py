@@ -549,11 +549,15 @@ def test_an_edit_elsewhere_leaves_the_shot_as_it_was():
     import bpy
     bpy.ops.mesh.primitive_cube_add(location=(4.0, 0.0, 0.0))
     cube = bpy.context.active_object
+    cube.keyframe_insert("location", frame=1)
     scene, s, cam, fur = _still_shot()
     cube.scale = (2.0, 1.0, 1.0)
     cube.data.transform(np.diag([1.0, 2.0, 1.0, 1.0]))
     cube.data.update()
     bpy.data.objects["Light"].location.z += 1.0
+    bpy.context.view_layer.update()
+    assert not F.shot_is_stale(scene, fur)
+    cube.animation_data_clear()       # a full update: it lists every object, the surface too, for shading only
     bpy.context.view_layer.update()
     assert not F.shot_is_stale(scene, fur)
 

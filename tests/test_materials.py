@@ -564,8 +564,9 @@ def test_shells_and_fins_fade_by_their_angles_and_the_density_mask_thins_them():
     deg = math.radians
     cases = [   # (fin, facing, fade angle in degrees, density)
         (False, 1.0, 12.0, 1.0), (False, 1.0, 12.0, 0.5), (False, 0.3, 40.0, 1.0), (False, 0.1, 40.0, 1.0),
-        (False, 0.15, 12.0, 1.0), (True, 0.0, 25.0, 1.0), (True, 0.2, 25.0, 1.0), (True, 0.2, 60.0, 1.0),
-        (True, 0.5, 25.0, 1.0), (True, 0.0, 25.0, 0.5)]
+        (False, 0.15, 12.0, 1.0), (False, 0.5, 70.0, 1.0), (True, 0.0, 25.0, 1.0), (True, 0.2, 25.0, 1.0),
+        (True, 0.2, 60.0, 1.0), (True, 0.3, 70.0, 1.0), (True, 0.5, 25.0, 1.0), (True, 0.0, 25.0, 0.5)]   # (at 70 degrees
+    # an angle and its sine differ: 1.22 against 0.94)
     for i, (fin, facing, fade, density) in enumerate(cases):
         x, y = -3.0 + 2.0 * (i % 4), 2.0 - 2.0 * (i // 4)
         key = "fin_fade_angle" if fin else "shell_fade_angle"
