@@ -1,11 +1,13 @@
 # The two commands of the README:
 #   make demo   set up .venv/ and render the bear (out/bear.png, out/bear.blend)
-#   make test   set up both Blender lines and run the whole suite on each
-# LINE=4.5 selects the 4.5 LTS line (.venv-4.5/) for demo, build, install and bench.
+#   make test   set up both Blender lines and run the whole suite on each, the two at once
+#               (logs in out/test-<line>.log; TESTS= narrows the selection)
+# LINE=4.5 selects the 4.5 LTS line (.venv-4.5/) for demo, build, install, bench and probes.
 LINE ?= 5.0
 LINES ?= 5.0 4.5
 DEMO_ARGS ?=
 TESTS ?= tests
+PROBES ?=
 USER_DIR ?= out/blender-user
 
 .PHONY: demo test test-5.0 test-4.5 build install bench probes clean
@@ -14,10 +16,10 @@ demo:
 	@venv=$$(scripts/setup.sh $(LINE)) && $$venv/bin/python scripts/demo.py $(DEMO_ARGS)
 
 test:
-	@set -e; for line in $(LINES); do $(MAKE) --no-print-directory test-$$line; done
+	@TESTS="$(TESTS)" scripts/test.sh $(LINES)
 
 test-5.0 test-4.5:
-	@line=$(@:test-%=%); venv=$$(scripts/setup.sh $$line) && echo "== Blender $$line ==" && $$venv/bin/python -m pytest -q $(TESTS)
+	@TESTS="$(TESTS)" scripts/test.sh $(@:test-%=%)
 
 build:
 	@scripts/build.sh $(LINE)
@@ -27,10 +29,10 @@ install:
 		BLENDER_USER_RESOURCES="$(USER_DIR)" $$venv/bin/python scripts/install.py "$$zip"
 
 bench:
-	@venv=$$(scripts/setup.sh $(LINE)) && $$venv/bin/python -m benchmarks.furgen_speed && $$venv/bin/python benchmarks/geometry_speed.py
+	@venv=$$(scripts/setup.sh $(LINE)) && $$venv/bin/python -m benchmarks.furgen_speed && $$venv/bin/python -m benchmarks.geometry_speed
 
 probes:
-	@venv=$$(scripts/setup.sh $(LINE)) && $$venv/bin/python scripts/probes.py
+	@venv=$$(scripts/setup.sh $(LINE)) && $$venv/bin/python scripts/probes.py "$(PROBES)"
 
 clean:
 	rm -rf dist out .pytest_cache

@@ -1,4 +1,5 @@
-"""Blender glue: properties, operators, the panel and the lights handler."""
+"""Blender glue: the coat's properties, the operators, the panels and the handlers, registered together.
+What a coat is and does lives in ``coat/``; what a setting change redoes in ``changes.py``."""
 
 import bpy
 

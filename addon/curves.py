@@ -11,10 +11,12 @@ import bpy
 
 from .. import furgen
 from ..furgen import curves as C
-from ..shaders import attributes as A
+from .. import attributes as A
 from ..shaders import materials as M
-from . import geometry as G
 from .arrays import attribute
+from .coat.owners import CURVES, QUIET, drop_orphans, owned
+from .coat.params import params_of
+from .geometry.inputs import measuring
 
 DEFAULT_CURVE_LIMIT = 2_000_000
 CURVES_ROLE = "Curves"
@@ -47,7 +49,7 @@ def _measured_skin(fur, at_rest):
     """The skin exactly as the coat's node tree sees it (its Measure output): positions in the coat's
     space, UVs in tiles (pelt_uv, per corner), the top shell's offset (pelt_lift), the skin normal and
     the density mask, per point. ``at_rest``: on the surface's original mesh (see surface_at_rest)."""
-    with surface_at_rest(fur.pelt.surface) if at_rest else nullcontext(), G.measuring([fur]):
+    with surface_at_rest(fur.pelt.surface) if at_rest else nullcontext(), measuring([fur]):
         me = fur.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
         pos = np.empty(len(me.vertices) * 3, np.float32)
         me.vertices.foreach_get("co", pos)
@@ -65,7 +67,6 @@ def plan(fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None):
     """The strands and where they stand, before any datablock is made. Raises ValueError (with the
     estimate) over ``limit`` curves. ``seed``: another draw of the same strand model (default: the
     coat's own strands)."""
-    from .fur import params_of
     s = fur.pelt
     params = params_of(s)
     skin = _measured_skin(fur, at_rest=bound(fur))
@@ -151,7 +152,6 @@ def convert(context, fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None, name
     obj.parent = surface
     obj.matrix_parent_inverse.identity()
     obj.matrix_basis.identity()
-    from .fur import CURVES, QUIET, _drop_orphans, owned
     before = owned(obj) if CURVES in obj else []
     obj[CURVES] = True
     for key, value in fur.items():   # the look its material reads, as the coat's own materials do
@@ -162,7 +162,7 @@ def convert(context, fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None, name
     s.shell_materials.clear()
     s.shell_materials.add().material = curves.materials[0]
     s.lights, s.lut = fur.pelt.lights, fur.pelt.lut
-    _drop_orphans(before)
+    drop_orphans(before)
     if surface is not None:
         curves.surface = surface
         curves.surface_uv_map = uv_map

@@ -15,8 +15,8 @@ import numpy as np
 import bpy
 
 from ..furgen import export as X
-from ..shaders import attributes as A
-from . import bake as B
+from .. import attributes as A
+from . import images as B
 from .arrays import attribute, pixels
 
 EXPORT_ROLE = "Export"

@@ -4,18 +4,21 @@ Rendering never depends on them: a saved file renders the same where Pelt is not
 import bpy
 from bpy.app.handlers import persistent
 
+from . import live
+from .coat import build, life, shot, textures
+from .coat.owners import all_coats, coats
+
 
 @persistent
 def pelt_depsgraph_changed(scene, depsgraph):
     """Lights added or removed: refresh the sheen. The camera or a surface moved or reshaped: the shots'
     stable counts are stale (re-measured before the next render or save, not now: frame changes do
     not come here, only edits do). A changed frame range or scene camera shows in the shot's signature."""
-    from . import fur
-    furs = fur.coats(scene)
+    furs = coats(scene)
     if not furs:
         return
     if depsgraph.id_type_updated("OBJECT"):
-        fur.refresh_lights(scene)
+        textures.refresh_lights(scene, furs)
     watched = set()
     if scene.camera is not None:
         watched |= {scene.camera.as_pointer(), scene.camera.data.as_pointer()}
@@ -34,12 +37,11 @@ def pelt_depsgraph_changed(scene, depsgraph):
 @persistent
 def pelt_scan_stale_shots(*_args):
     """Before a render or a save: finish pending rebakes, and re-measure the shots that changed since their scan."""
-    from . import fur, live
     live.flush()
     scene = next((a for a in _args if isinstance(a, bpy.types.Scene)), None) or bpy.context.scene
-    stale = [f for f in fur.coats(scene) if fur.shot_is_stale(scene, f)]
+    stale = [f for f in coats(scene) if shot.shot_is_stale(scene, f)]
     if stale:
-        fur.scan_shot(scene, stale)
+        shot.scan_shot(scene, stale)
 
 
 @persistent
@@ -47,21 +49,19 @@ def pelt_file_loaded(*_args):
     """Coats saved before Fur Shadows existed cast with every shell (or not at all): keep that look,
     named by the mode that gives it, instead of the default's proxy. Coats saved before the strand
     settings take theirs from the parameters they stored."""
-    from . import fur, live
     live.clear()
-    for f in fur.all_coats():
+    for f in all_coats():
         if not f.pelt.is_property_set("fur_shadows"):
             f.pelt.fur_shadows = "FULL" if f.visible_shadow else "NONE"
         if not f.pelt.strand_settings:
-            fur.adopt_strands(f)
+            life.adopt_strands(f)
 
 
 @persistent
 def pelt_undone(*_args):
     """Undo and redo restore a coat's settings but not its images' pixels: rebake those that differ."""
-    from . import fur
-    for f in fur.all_coats():
-        fur.restore_pixels(bpy.context, f)
+    for f in all_coats():
+        build.restore_pixels(bpy.context, f)
 
 
 _HANDLERS = (("depsgraph_update_post", pelt_depsgraph_changed), ("render_init", pelt_scan_stale_shots),
@@ -77,7 +77,6 @@ def register_handlers():
 
 
 def unregister_handlers():
-    from . import live
     live.clear()
     if bpy.app.timers.is_registered(live._timer):
         bpy.app.timers.unregister(live._timer)

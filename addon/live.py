@@ -1,11 +1,14 @@
 """Strand and texture settings rebake their coat by themselves: debounced, so dragging a slider does
 not queue a bake per step, and in steps on a timer, so no single call blocks the UI for long (each step
-of :func:`fur.build_steps` is one tick). Renders and saves finish what is pending first (handlers)."""
+of :func:`coat.build.build_steps` is one tick). Renders and saves finish what is pending first (handlers)."""
 
 import time
 import traceback
 
 import bpy
+
+from .coat.build import build_steps
+from .coat.owners import is_coat
 
 DEBOUNCE = 0.3   # seconds a setting rests before its coat rebakes
 TICK = 0.02      # seconds between steps while work remains
@@ -34,11 +37,10 @@ def busy() -> bool:
 def _find(key, name):
     """The coat a request was made for (by name, else by pointer: it may have been renamed), or None
     if it is gone (removed, or a new file was loaded)."""
-    from . import fur as F
     obj = bpy.data.objects.get(name)
     if obj is None or obj.as_pointer() != key:
         obj = next((o for o in bpy.data.objects if o.as_pointer() == key), None)
-    return obj if obj is not None and F.is_coat(obj) else None
+    return obj if obj is not None and is_coat(obj) else None
 
 
 def _end_progress():
@@ -49,7 +51,6 @@ def _end_progress():
 
 def step(now=None) -> bool:
     """Do one unit of pending work (start a due coat's rebake, or advance one). True while work remains."""
-    from . import fur as F
     if _running:
         key, (name, steps) = next(iter(_running.items()))
         fur = _find(key, name)
@@ -76,7 +77,7 @@ def step(now=None) -> bool:
         name, _t, force = _pending.pop(key)
         fur = _find(key, name)
         if fur is not None:
-            _running[key] = (name, F.build_steps(bpy.context, fur, force=force))
+            _running[key] = (name, build_steps(bpy.context, fur, force=force))
             if not _progress["on"]:
                 bpy.context.window_manager.progress_begin(0.0, 1.0)
                 _progress["on"] = True

@@ -9,9 +9,17 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from . import fur as F
+from .. import furgen
+from ..settings import FUR_SHADOWS
+from ..shaders import materials as M
+from . import curves as CV
+from . import live
 from . import presets as P
-from .props import FUR_SHADOWS, ROOT_PACKAGE, _presets
+from .coat import baking, build, life, shot, textures
+from .coat.owners import PeltError, active_coat, coats, is_coat, quiet
+from .coat.params import params_of
+from .package import ROOT_PACKAGE
+from .props import preset_items
 
 
 def _prefs(context):
@@ -19,7 +27,7 @@ def _prefs(context):
     return addon.preferences if addon else None
 
 
-_coat = F.active_coat
+_coat = active_coat
 
 
 class _Progress:
@@ -42,7 +50,7 @@ class PELT_OT_add_fur(bpy.types.Operator):
     bl_label = "Add Fur"
     bl_options = {"REGISTER", "UNDO"}
 
-    preset: EnumProperty(name="Preset", items=_presets)
+    preset: EnumProperty(name="Preset", items=preset_items)
     shells: IntProperty(name="Shells", default=0, min=0, max=256, description="Texture slices and manual shell count (0 = preset's)")
     auto_shells: BoolProperty(name="Auto Shells", default=True)
     max_shells: IntProperty(name="Max Shells", default=0, min=0, max=256, description="Most shells Auto draws (0 = every slice)")
@@ -75,15 +83,15 @@ class PELT_OT_add_fur(bpy.types.Operator):
             if value:
                 overrides["max_height" if key == "height" else key] = value
         prefs = _prefs(context)
-        limit = prefs.vertex_limit if prefs else F.DEFAULT_VERTEX_LIMIT
+        limit = prefs.vertex_limit if prefs else life.DEFAULT_VERTEX_LIMIT
         surfaces = _surfaces(context)
         if not surfaces:
             self.report({"ERROR"}, "Pelt: select a mesh object to grow fur on")
             return {"CANCELLED"}
         for surface in surfaces:   # every check first: one bad mesh changes nothing anywhere
             try:
-                F.plan(surface, preset=self.preset, overrides=overrides, vertex_limit=limit)
-            except F.PeltError as e:
+                life.plan(surface, preset=self.preset, overrides=overrides, vertex_limit=limit)
+            except PeltError as e:
                 self.report({"ERROR"}, f"Pelt: {e}")
                 return {"CANCELLED"}
         made = []
@@ -91,9 +99,11 @@ class PELT_OT_add_fur(bpy.types.Operator):
             with _Progress(context) as step:
                 for i, surface in enumerate(surfaces):
                     part = (lambda v, i=i: step((i + v) / len(surfaces)))
-                    made.append(F.create(context, surface, preset=self.preset, overrides=overrides, vertex_limit=limit,
-                                         progress=part, defer=defer))
-        except (F.PeltError, ValueError) as e:   # not expected after plan(): report what was done
+                    made.append(life.create(context, surface, preset=self.preset, overrides=overrides, vertex_limit=limit,
+                                            progress=part, build=not defer))
+                    if defer:
+                        live.request(made[-1], delay=0.0)
+        except (PeltError, ValueError) as e:   # not expected after plan(): report what was done
             self.report({"ERROR"}, f"Pelt: {e} (on '{surface.name}')")
             return {"FINISHED"} if made else {"CANCELLED"}
         names = ", ".join(f"'{f.name}'" for f in made)
@@ -111,7 +121,7 @@ def _surfaces(context):
     picked += [o for o in context.selected_objects if o != context.active_object]
     out = []
     for obj in picked:
-        if F.is_coat(obj):
+        if is_coat(obj):
             obj = obj.pelt.surface
         if obj is not None and obj not in out and (obj.type == "MESH" or obj == context.active_object):
             out.append(obj)
@@ -137,10 +147,9 @@ class PELT_OT_bake_textures(_OnCoat, bpy.types.Operator):
 
     def invoke(self, context, _event):
         """Clicked in the UI: the bake runs in steps on a timer (a script's call bakes at once)."""
-        from . import live
         fur = _coat(context)
         try:
-            F.params_of(fur.pelt)   # a bad setting is reported now, not on the timer
+            params_of(fur.pelt)   # a bad setting is reported now, not on the timer
         except ValueError as e:
             self.report({"ERROR"}, f"Pelt: {e}")
             return {"CANCELLED"}
@@ -152,7 +161,7 @@ class PELT_OT_bake_textures(_OnCoat, bpy.types.Operator):
         fur = _coat(context)
         try:
             with _Progress(context) as step:
-                F.build(context, fur, step, force=True)
+                build.build(context, fur, step, force=True)
         except ValueError as e:
             self.report({"ERROR"}, f"Pelt: {e}")
             return {"CANCELLED"}
@@ -170,7 +179,7 @@ class PELT_OT_remove_fur(_OnCoat, bpy.types.Operator):
     def execute(self, context):
         fur = _coat(context)
         name = fur.name
-        F.remove(fur)
+        life.remove(fur)
         self.report({"INFO"}, f"Pelt: removed '{name}'")
         return {"FINISHED"}
 
@@ -185,18 +194,18 @@ class PELT_OT_preset_apply(_OnCoat, bpy.types.Operator):
     filepath: StringProperty(name="File", subtype="FILE_PATH", description="A user preset file (JSON)", default="")
 
     def execute(self, context):
-        from .. import furgen
         fur = _coat(context)
         try:
             if self.filepath:
                 label, params, look = P.read(self.filepath, fur.pelt)
             elif self.name in furgen.PRESETS:
                 label, params, look = "", None, None
-                with F.quiet(fur):
+                with quiet(fur):
                     fur.pelt.preset = self.name
             else:
                 raise ValueError(f"unknown preset '{self.name}'; have {', '.join(furgen.PRESETS)}")
-            F.apply_preset(context, fur, params, look, label, defer=True)
+            life.apply_preset(context, fur, params, look, label, build=False)
+            live.request(fur, delay=0.0)
         except ValueError as e:
             self.report({"ERROR"}, f"Pelt: {e}")
             return {"CANCELLED"}
@@ -255,7 +264,7 @@ class PELT_OT_bake_motion(_OnCoat, bpy.types.Operator):
         fur = _coat(context)
         try:
             with _Progress(context):
-                frames = F.bake_motion(context, fur, free=self.free)
+                frames = baking.bake_motion(context, fur, free=self.free)
         except ValueError as e:
             self.report({"ERROR"}, f"Pelt: {e}")
             return {"CANCELLED"}
@@ -367,7 +376,7 @@ class PELT_OT_bake_to_mesh(_OnCoat, bpy.types.Operator):
 
     def execute(self, context):
         try:
-            mesh, stats = F.bake_to_mesh(context, _coat(context), export_ready=self.export_ready)
+            mesh, stats = baking.bake_to_mesh(context, _coat(context), export_ready=self.export_ready)
         except ValueError as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
@@ -387,11 +396,12 @@ class PELT_OT_refresh_lights(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        changed, total = F.refresh_lights(context.scene)
+        furs = coats(context.scene)
+        changed, total = textures.refresh_lights(context.scene, furs), len(furs)
         if total == 0:
             self.report({"ERROR"}, "Pelt: no coat in this scene to refresh")
             return {"CANCELLED"}
-        lights = len(F.M.scene_lights(context.scene))
+        lights = len(M.scene_lights(context.scene))
         if lights == 0:
             self.report({"WARNING"}, f"Pelt: the scene has no lights, so {total} coat(s) show no sheen (the sheen needs a lamp)")
         else:
@@ -407,7 +417,7 @@ class PELT_OT_update_shot(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        counts = F.scan_shot(context.scene)
+        counts = shot.scan_shot(context.scene)
         if not counts:
             self.report({"WARNING"}, "Pelt: no coat here uses Auto shells with stable topology (or the scene has no camera)")
             return {"CANCELLED"}
@@ -427,7 +437,6 @@ class PELT_OT_convert_to_curves(_OnCoat, bpy.types.Operator):
                        default=2_000_000, min=1)
 
     def execute(self, context):
-        from . import curves as CV
         try:
             obj, data = CV.convert(context, _coat(context), limit=self.limit, segments=self.segments)
         except ValueError as e:
@@ -450,7 +459,7 @@ class PELT_OT_export_gltf(_OnCoat, bpy.types.Operator, ExportHelper):
 
     def execute(self, context):
         try:
-            stats = F.export_gltf(context, _coat(context), self.filepath, include_surface=self.include_surface)
+            stats = baking.export_gltf(context, _coat(context), self.filepath, include_surface=self.include_surface)
         except ValueError as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}

@@ -3,12 +3,13 @@ in collapsible sub-panels (Coat, Strands, Look, Motion), with the preset menu at
 
 import bpy
 
-from . import fur as F
+from .. import furgen
 from . import presets as P
 from . import strand_props as SP
+from .coat.owners import active_coat
+from .strands import NAMES
 
-
-_coat = F.active_coat
+_coat = active_coat
 
 
 class PELT_MT_presets(bpy.types.Menu):
@@ -17,7 +18,6 @@ class PELT_MT_presets(bpy.types.Menu):
     bl_label = "Fur Presets"
 
     def draw(self, context):
-        from .. import furgen
         layout = self.layout
         for name in furgen.PRESETS:
             op = layout.operator("pelt.preset_apply", text=name.title())
@@ -125,7 +125,7 @@ def _draw_strands(layout, coat):
     for key in ("density", "resolution", "slices", "seed", "texture_lod", "color_variation"):
         col.prop(s, key)
     col.label(text=f"Textures: {s.texture_bytes / 2**20:.1f} MiB")
-    for name in SP.NAMES:
+    for name in NAMES:
         box = layout.box()
         SP.draw(box, getattr(s, name), name)
 

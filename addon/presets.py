@@ -7,10 +7,12 @@ import re
 
 import bpy
 
-from ..shaders import materials as M
-from .props import ROOT_PACKAGE
+from .. import furgen
+from .. import settings as S
+from .coat.params import params_of
+from .package import ROOT_PACKAGE
 
-LOOK = tuple(key for _socket, key, _default in M.SETTINGS if "color" not in key)   # colours live in the params
+LOOK = S.look_keys()   # the look settings a preset stores (its colours live in the params)
 
 
 def folder(create=False):
@@ -38,7 +40,6 @@ def file_name(label: str) -> str:
 def read(path, settings):
     """(name, FurParams, look) of the preset file at ``path``, every value checked against the coat's
     settings (``settings``: a PELT_PG_fur, for its ranges). ValueError says what is wrong."""
-    from .. import furgen
     try:
         with open(path, encoding="utf-8") as f:
             text = f.read()
@@ -56,10 +57,8 @@ def read(path, settings):
 
 def write(label, fur):
     """Save ``fur``'s strands and look as a user preset named ``label``; returns its path."""
-    from .. import furgen
-    from . import fur as F
     s = fur.pelt
-    params = F.params_of(s)
+    params = params_of(s)
     look = {key: round(float(getattr(s, key)), 6) for key in LOOK}
     path = os.path.join(folder(create=True), file_name(label))
     text = furgen.preset_text(label, params, f"Saved from '{fur.name}'", look)

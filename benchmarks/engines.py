@@ -1,6 +1,6 @@
-"""EEVEE against Cycles, and what the sheen's shadowing costs, measured in one run (linear light).
+"""EEVEE against Cycles, measured in one run (linear light).
 
-    python benchmarks/engines.py [--quick]
+    .venv/bin/python -m benchmarks.engines [--quick] [--out DIR]
 
 1. The demo's bear in both engines (480 px; --quick 160): mean linear colour of the fur, brightness and
    coverage of the fringe beyond the bare body, as EEVEE / Cycles ratios.
@@ -9,55 +9,28 @@
    spectrum (peak over median) with Pelt's hand-filtered lookup taps, and with the filtered image node
    they replaced.
 4. The sheen in a cast shadow (and where lit), against the unshadowed sheen, in each engine.
-5. Cost of the shadow-aware sheen on 32 and 64 dithered shells (EEVEE, 128 px): render time against the
-   unshadowed emission sheen, interleaved, as a median ratio.
+
+Writes DIR/engines.md (default benchmarks/results).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
-import tempfile
-import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))   # the tests' scene helpers
-from benchmarks.common import demo_file as run_demo, install  # noqa: E402  (sets the user folder before bpy)
+from devtools.results import Report, command_line  # noqa: E402
+from devtools.blender import demo_file as run_demo, install  # noqa: E402  (sets the user folder before bpy)
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
-from benchmarks import metrics  # noqa: E402
+from devtools import metrics  # noqa: E402
+from devtools.scenes import eevee, render  # noqa: E402
 
-EEVEE = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+EEVEE = eevee()
 
-
-
-def render(scene, size, samples, engine):
-    """Linear RGBA (OpenEXR), row 0 at the bottom, and the seconds the render took."""
-    scene.render.resolution_x = scene.render.resolution_y = size
-    scene.render.resolution_percentage = 100
-    scene.render.engine = engine
-    if engine == "CYCLES":
-        scene.cycles.samples = samples
-        scene.cycles.use_denoising = False
-        scene.cycles.device = "CPU"
-    else:
-        scene.eevee.taa_render_samples = samples
-    scene.render.image_settings.file_format = "OPEN_EXR"
-    path = os.path.join(tempfile.mkdtemp(), "r.exr")
-    scene.render.filepath = path
-    t = time.perf_counter()
-    bpy.ops.render.render(write_still=True)
-    seconds = time.perf_counter() - t
-    img = bpy.data.images.load(path)
-    px = np.empty(size * size * 4, np.float32)
-    img.pixels.foreach_get(px)
-    bpy.data.images.remove(img)
-    return px.reshape(size, size, 4), seconds
 
 
 def demo_file(size):
@@ -80,8 +53,8 @@ def engines_on_the_demo(path, size):
     colour = metrics.masked_mean(e, fur_px) / metrics.masked_mean(c, fur_px)
     bright = metrics.luminance(e)[ring].mean() / metrics.luminance(c)[ring].mean()
     cover = e[..., 3][~body].sum() / c[..., 3][~body].sum()
-    print(f"1. demo at {size} px, EEVEE / Cycles: fur colour R {colour[0]:.3f} G {colour[1]:.3f} B {colour[2]:.3f}; "
-          f"fringe brightness {bright:.3f}, fringe coverage {cover:.3f}", flush=True)
+    REPORT.line(f"1. demo at {size} px, EEVEE / Cycles: fur colour R {colour[0]:.3f} G {colour[1]:.3f} B {colour[2]:.3f}; "
+          f"fringe brightness {bright:.3f}, fringe coverage {cover:.3f}")
 
 
 def coverage_at_lod(path, pelt, size):
@@ -106,19 +79,19 @@ def coverage_at_lod(path, pelt, size):
         full = metrics.luminance(values[32])[mask].mean()
         results[engine] = {n: metrics.luminance(values[n])[mask].mean() / full for n in (8, 4)}
     e, c = results[EEVEE], results["CYCLES"]
-    print(f"2. coverage against all 32 slices: EEVEE 8 shells {e[8]:.3f}, 4 shells {e[4]:.3f}; "
-          f"Cycles 8 shells {c[8]:.3f}, 4 shells {c[4]:.3f}", flush=True)
+    REPORT.line(f"2. coverage against all 32 slices: EEVEE 8 shells {e[8]:.3f}, 4 shells {e[4]:.3f}; "
+          f"Cycles 8 shells {c[8]:.3f}, 4 shells {c[4]:.3f}")
 
 
 def furry_sphere(pelt, shells=16, fins=False, angle=-30.0):
-    from helpers import bare_stage, skin_sphere
+    from devtools.scenes import bare_stage, skin_sphere
     bpy.ops.wm.read_factory_settings(use_empty=False)
     import addon_utils
     addon_utils.enable("bl_ext.user_default.pelt", default_set=True)
     scene, sun = bare_stage(energy=4.0, sun_rotation=(70.0, 0.0, angle), camera=((0, -4.0, 0), (90.0, 0, 0)))
     s = skin_sphere()
     bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=shells, auto_shells=False, fins=fins)
-    fur = pelt.addon.fur.coat_of(s)
+    fur = pelt.addon.coat.owners.coat_of(s)
     fur.visible_shadow = False
     return scene, s, fur, sun
 
@@ -126,7 +99,7 @@ def furry_sphere(pelt, shells=16, fins=False, angle=-30.0):
 def pixel_pattern(pelt, size, samples):
     """The demo's bear in EEVEE with Pelt's hand-filtered taps, and with the one filtered image node
     they replaced (patched in before the coat is made)."""
-    from helpers import demo_bear
+    from devtools.scenes import demo_bear
     materials = pelt.shaders.materials
     taps = materials._lut_bilinear
 
@@ -152,8 +125,8 @@ def pixel_pattern(pelt, size, samples):
         _, _, (periods, r) = metrics.stripe_spectrum(img[::-1], mask)
         grid = (np.abs(periods - 2.0) < 0.15) | (np.abs(periods - 4.0) < 0.25)
         ratios[name] = r[grid].max()
-    print(f"3. pixel pattern on the demo, strongest 2/4-px peak over median (EEVEE, {size} px, {samples} samples): "
-          f"taps {ratios['taps']:.2f}, filtered image node {ratios['filtered']:.2f}", flush=True)
+    REPORT.line(f"3. pixel pattern on the demo, strongest 2/4-px peak over median (EEVEE, {size} px, {samples} samples): "
+          f"taps {ratios['taps']:.2f}, filtered image node {ratios['filtered']:.2f}")
 
 
 def sheen_in_shadow(pelt):
@@ -188,29 +161,21 @@ def sheen_in_shadow(pelt):
         fur_px = lit_free[..., 3] > 0.5
         shadow = fur_px & (ratio < 0.3) & (free > 0.02)
         lit = fur_px & (ratio > 0.95) & (free > 0.02)
-        print(f"4. {'EEVEE' if engine == EEVEE else 'Cycles'}: sheen in the cast shadow {shaded[shadow].mean() / free[shadow].mean():.0%} "
+        REPORT.line(f"4. {'EEVEE' if engine == EEVEE else 'Cycles'}: sheen in the cast shadow {shaded[shadow].mean() / free[shadow].mean():.0%} "
               f"of the unoccluded sheen (unshadowed build {old[shadow].mean() / free[shadow].mean():.0%}); "
-              f"lit part {shaded[lit].mean() / old[lit].mean():.3f}x the unshadowed build", flush=True)
+              f"lit part {shaded[lit].mean() / old[lit].mean():.3f}x the unshadowed build")
 
 
-def sheen_cost(pelt, rounds):
-    for shells in (32, 64):
-        scene, s, fur, sun = furry_sphere(pelt, shells=shells)
-        render(scene, 128, 1, EEVEE)   # compile the shaders once
-        times = {1.0: [], 0.0: []}
-        for _ in range(rounds):
-            for shadowing in (1.0, 0.0):
-                fur.pelt.sheen_shadowing = shadowing
-                times[shadowing].append(render(scene, 128, 4, EEVEE)[1])
-        ratio = np.median(np.array(times[1.0]) / np.array(times[0.0]))
-        print(f"5. {shells} shells: shadow-aware sheen renders in {ratio:.2f}x the time of the unshadowed emission "
-              f"sheen (median of {rounds} interleaved pairs, EEVEE 128 px, 4 samples)", flush=True)
+REPORT = None   # this run's report (main makes it)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="the demo at 160 px, one round of timings")
+    ap.add_argument("--quick", action="store_true", help="the demo at 160 px")
+    ap.add_argument("--out", type=Path, default=None, help="where the report goes (default benchmarks/results)")
     args = ap.parse_args(argv)
+    global REPORT
+    REPORT = Report("engines", command_line("benchmarks.engines", argv if argv is not None else sys.argv[1:]), args.out)
     pelt = install()
     size = 160 if args.quick else 480
     path = demo_file(size)
@@ -218,7 +183,7 @@ def main(argv=None):
     coverage_at_lod(demo_file(160), pelt, 160)
     pixel_pattern(pelt, size, 16)
     sheen_in_shadow(pelt)
-    sheen_cost(pelt, 1 if args.quick else 3)
+    REPORT.write()
     return 0
 
 

@@ -1,9 +1,10 @@
 """FurGen speed and memory, as ratios to a same-run baseline that only writes arrays of the output's size.
 
-    python -m benchmarks.furgen_speed [--quick]
+    .venv/bin/python -m benchmarks.furgen_speed [--quick] [--out DIR]
 
 Targets (issue 3, this 2-core machine): bear preset <= 1.0 s and ratio <= 30; time linear in
-shells x strands (not shells x texels x strands); peak memory <= 3x the output size.
+shells x strands (not shells x texels x strands); peak memory <= 3x the output size. Writes
+DIR/furgen_speed.md (default benchmarks/results).
 """
 
 import argparse
@@ -14,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import furgen  # noqa: E402
+import furgen
+from devtools.results import Report, command_line
 
 
 def baseline(params):
@@ -43,7 +44,9 @@ def best_of(fn, repeat):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="smaller grid, one repeat")
+    ap.add_argument("--out", type=Path, default=None, help="where furgen_speed.md goes (default benchmarks/results)")
     args = ap.parse_args(argv)
+    report = Report("furgen_speed", command_line("benchmarks.furgen_speed", ["--quick"] if args.quick else []), args.out)
     repeat = 1 if args.quick else 3
     bear = furgen.PRESETS["bear"]
     furgen.generate(bear.replace(resolution=64), rng=0)   # warm imports and caches
@@ -57,15 +60,14 @@ def main(argv=None):
     furgen.generate(bear, rng=0)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    print(f"bear preset: {bear.shells} shells at {bear.resolution}^2, {bear.strand_count} hairs a tile")
-    print(f"  generate {gen:.3f} s   baseline {base:.4f} s (medians of {len(pairs)})   median paired ratio {ratio:.1f}"
-          f"   (targets: <= 1.0 s, ratio <= 30)")
-    print(f"  peak memory {peak / 2**20:.0f} MiB = {peak / out_bytes:.2f} x output ({out_bytes / 2**20:.0f} MiB)   (target <= 3)")
-    print()
+    report.line(f"Bear preset ({bear.shells} shells at {bear.resolution}², {bear.strand_count} hairs a tile): generate "
+                f"{gen:.3f} s against a same-size fill's {base:.4f} s (medians of {len(pairs)} alternating runs), median paired "
+                f"ratio {ratio:.1f} (targets: at most 1.0 s and 30); peak memory {peak / 2**20:.0f} MiB = "
+                f"{peak / out_bytes:.2f} × the output's {out_bytes / 2**20:.0f} MiB (target at most 3).")
+    report.line()
     shells_grid = (8, 32) if args.quick else (8, 16, 32, 64)
     res_grid = (128, 512) if args.quick else (128, 256, 512)
     dens_grid = (0.5, 2.0) if args.quick else (0.5, 1.0, 2.0)
-    print(f"{'shells':>6} {'res':>5} {'hairs':>7} {'time s':>8} {'base s':>8} {'ratio':>6} {'us/(shell*hair)':>16}")
     rows = []
     for shells in shells_grid:
         for res in res_grid:
@@ -75,7 +77,6 @@ def main(argv=None):
                 b = min(baseline(p)[0] for _ in range(3))
                 per = t / (shells * p.strand_count) * 1e6
                 rows.append((shells, res, p.strand_count, t, b, per))
-                print(f"{shells:>6} {res:>5} {p.strand_count:>7} {t:>8.3f} {b:>8.4f} {t / b:>6.1f} {per:>16.3f}")
     # Cost model: t = a + b * shells * hairs + c * shells * texels. If the work were shells x texels x
     # hairs (every hair touching every texel), this fit would leave large residuals.
     r = np.array([(row[0] * row[2], row[0] * row[1] ** 2, row[3]) for row in rows], dtype=np.float64)
@@ -86,8 +87,11 @@ def main(argv=None):
     cubic = np.column_stack([design, r[:, 0] * np.array([row[1] ** 2 for row in rows], dtype=np.float64)])
     coef3, *_ = np.linalg.lstsq(cubic, r[:, 2], rcond=None)
     share = coef3[3] * cubic[:, 3] / r[:, 2]
-    print(f"fit t = {coef[0]:.3f} s + {coef[1] * 1e9:.1f} ns * shells*hairs + {coef[2] * 1e9:.2f} ns * shells*texels: R^2 = {r2:.3f}")
-    print(f"a shells*texels*hairs term would explain at most {np.abs(share).max():.1%} of any run's time")
+    report.table(["shells", "resolution", "hairs", "time (s)", "fill (s)", "ratio", "µs per shell × hair"],
+                 [(sh, res, n, f"{t:.3f}", f"{b:.4f}", f"{t / b:.1f}", f"{per:.3f}") for sh, res, n, t, b, per in rows])
+    report.line(f"Fit t = {coef[0]:.3f} s + {coef[1] * 1e9:.1f} ns × shells × hairs + {coef[2] * 1e9:.2f} ns × shells × texels: "
+                f"R² = {r2:.3f}; a shells × texels × hairs term would explain at most {np.abs(share).max():.1%} of any run's time.")
+    report.write()
     return 0
 
 

@@ -1,6 +1,6 @@
 """What the live coat costs, as ratios measured in one run (the bpy module, Pelt installed from its zip).
 
-    python benchmarks/geometry_speed.py [--quick] [--no-render]
+    .venv/bin/python -m benchmarks.geometry_speed [--quick] [--no-render] [--out DIR]
 
 1. Evaluating 32 shells + fins on a ~100 000-vertex surface against Blender's Array modifier making
    the same vertex count (target: <= 1.5x).
@@ -20,8 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from benchmarks.common import evaluate, install  # noqa: E402  (sets the user folder before bpy)
+from devtools.results import Report, command_line  # noqa: E402
+from devtools.blender import evaluate, install  # noqa: E402  (sets the user folder before bpy)
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
@@ -54,11 +54,17 @@ def render(scene, size):
     return px.reshape(size, size, 4)[..., :3]
 
 
+REPORT = None   # this run's report (main makes it)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="a 25 000-vertex surface")
     ap.add_argument("--no-render", action="store_true", help="skip the image differences")
+    ap.add_argument("--out", type=Path, default=None, help="where the report goes (default benchmarks/results)")
     args = ap.parse_args(argv)
+    global REPORT
+    REPORT = Report("geometry_speed", command_line("benchmarks.geometry_speed", argv if argv is not None else sys.argv[1:]), args.out)
     pelt = install()
     bpy.ops.wm.read_homefile(use_empty=True)
     seg, rings = (200, 125) if args.quick else (400, 250)
@@ -82,10 +88,10 @@ def main(argv=None):
     t_arr = float(np.median([a for _, a in pairs]))
     arr.hide_viewport = True
     ratio = float(np.median(ratios)) * n_arr / n_fur
-    print(f"surface {base} vertices, {len(s.data.edges)} edges")
-    print(f"1. 32 shells + fins: {n_fur} vertices in {t_fur:.3f} s; Array modifier: {n_arr} vertices in {t_arr:.3f} s (medians)")
-    print(f"   median paired ratio {ratio:.2f} per vertex (quartiles {ratios[len(ratios) // 4]:.2f} to "
-          f"{ratios[3 * len(ratios) // 4]:.2f})   (target <= 1.5)")
+    REPORT.line(f"- **The coat against the Array modifier**, a UV sphere of {base:,} vertices ({len(s.data.edges):,} edges): "
+                f"32 shells and fins, {n_fur:,} vertices in {t_fur:.3f} s; Blender's Array modifier, {n_arr:,} vertices in "
+                f"{t_arr:.3f} s (medians of {len(pairs)} alternating evaluations): {ratio:.2f}× its time per vertex "
+                f"(quartiles {ratios[len(ratios) // 4]:.2f} to {ratios[3 * len(ratios) // 4]:.2f}; target at most 1.5).")
 
     # 2. live tweaks
     dg = bpy.context.evaluated_depsgraph_get()
@@ -95,15 +101,16 @@ def main(argv=None):
         change()
         dg.update()
         len(fur.evaluated_get(dg).data.vertices)
-        print(f"2. {label}: re-evaluated in {time.perf_counter() - t:.3f} s   (target: well under 1 s)")
+        REPORT.line(f"- **Live tweak**, {label}: re-evaluated in {time.perf_counter() - t:.3f} s (target: well under 1 s).")
     fur.pelt.viewport_shells, fur.pelt.height = 32, 0.08
 
     # 4. texture memory of the bear preset as baked
     bpy.ops.wm.read_homefile(use_empty=True)
     small = surface(32, 16)
     bear = add_fur(small, resolution=512)
-    print(f"4. bear preset textures ({bear.pelt.slices} slices at {bear.pelt.resolution}^2): "
-          f"{bear.pelt.texture_bytes:,} bytes ({bear.pelt.texture_bytes / 2**20:.2f} MiB) before GPU mip maps")
+    REPORT.line(f"- **Texture memory** of the bear preset as baked ({bear.pelt.slices} slices at {bear.pelt.resolution}²): "
+                f"{bear.pelt.texture_bytes:,} bytes ({bear.pelt.texture_bytes / 2**20:.2f} MiB) before GPU mip maps.")
+    REPORT.line()
 
     # 5. the viewport options where their geometry cost shows
     bpy.ops.wm.read_homefile(use_empty=True)
@@ -130,10 +137,13 @@ def main(argv=None):
         base_t = use({})[0]
         for name, kw in options.items():
             paired[name].append(use(kw)[0] / base_t)
-    print(f"5. {len(s.data.vertices)} skin vertices, 16 shells, camera 3 units from a unit sphere:")
-    for name in options:
-        print(f"   {name:>16}: {counts[name]:>9} vertices ({counts[name] / counts['every edge']:.0%}), "
-              f"evaluation {float(np.median(paired[name])):.2f}x fins on every edge")
+    REPORT.line(f"**The viewport options**, {len(s.data.vertices):,} skin vertices, 16 shells, the camera 3 units from the unit "
+                f"sphere; evaluation as a median ratio to fins on every edge over {len(paired['every edge'])} interleaved rounds "
+                f"(the row *every edge* against itself is the noise):")
+    REPORT.line()
+    REPORT.table(["option", "vertices", "of every edge's", "evaluation"],
+                 [(name, f"{counts[name]:,}", f"{counts[name] / counts['every edge']:.0%}", f"{float(np.median(paired[name])):.2f}×")
+                  for name in options])
 
     # 3. what auto shells and silhouette fins save
     bpy.ops.wm.read_homefile(use_empty=True)
@@ -152,7 +162,10 @@ def main(argv=None):
     scene.render.resolution_x = scene.render.resolution_y = size
     scene.render.engine = pelt.compat.EEVEE
     scene.eevee.taa_render_samples = 8
-    print(f"3. {len(s.data.vertices)}-vertex sphere, {size}^2 EEVEE renders, full coat = 64 shells and fins on every edge")
+    REPORT.line(f"**What Auto shells and silhouette fins save**, a {len(s.data.vertices):,}-vertex sphere, {size}² EEVEE renders, "
+                f"against the full coat (64 shells and fins on every edge):")
+    REPORT.line()
+    table = []
     for label, distance in (("near", 3.0), ("far", 14.0)):
         cam.location = (0, -distance, 0)
         cam.rotation_euler = (math.pi / 2, 0, 0)
@@ -167,8 +180,10 @@ def main(argv=None):
             rows[mode] = (t, n, img)
         full = rows["full"]
         for mode, (t, n, img) in rows.items():
-            diff = "" if img is None else f", mean |image - full| {np.abs(img - full[2]).mean():.4f}"
-            print(f"   {label:>4} {mode:>15}: {n:>8} vertices ({n / full[1]:.0%}), {t:.3f} s ({t / full[0]:.0%}){diff}")
+            diff = "" if img is None else f"{np.abs(img - full[2]).mean():.4f}"
+            table.append((label, mode, f"{n:,}", f"{n / full[1]:.0%}", f"{t / full[0]:.0%}", diff))
+    REPORT.table(["camera", "coat", "vertices", "of the full coat's", "evaluation time", "mean image difference"], table)
+    REPORT.write()
     return 0
 
 

@@ -1,6 +1,6 @@
 """How long the UI waits: the longest single call made on Blender's UI thread while a coat is tweaked.
 
-    python benchmarks/live_rebake.py [--preset NAME] [--repeat N]
+    .venv/bin/python -m benchmarks.live_rebake [--preset NAME] [--repeat N] [--out DIR]
 
 On the demo's bear with its preset (or ``--preset``): each kind of call the UI makes is timed on its
 own, as Blender would make it (the live timer's steps are driven directly, as timers do not fire in
@@ -18,9 +18,8 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from benchmarks.common import install  # noqa: E402  (sets the user folder before bpy)
+from devtools.results import Report, command_line  # noqa: E402
+from devtools.blender import install  # noqa: E402  (sets the user folder before bpy)
 
 import bpy  # noqa: E402
 
@@ -39,15 +38,21 @@ def drain(live):
     return steps
 
 
+REPORT = None   # this run's report (main makes it)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--preset", default="bear")
     ap.add_argument("--repeat", type=int, default=3, help="measure each call this many times (the longest counts)")
+    ap.add_argument("--out", type=Path, default=None, help="where the report goes (default benchmarks/results)")
     args = ap.parse_args(argv)
+    global REPORT
+    REPORT = Report("live_rebake", command_line("benchmarks.live_rebake", argv if argv is not None else sys.argv[1:]), args.out)
     pelt = install()
-    from helpers import activate, demo_bear
+    from devtools.scenes import activate, demo_bear
     scene, bear, fur, _ = demo_bear(pelt)
-    F, live = pelt.addon.fur, pelt.addon.live
+    O, LIFE, live = pelt.addon.coat.owners, pelt.addon.coat.life, pelt.addon.live
     if args.preset != "bear":
         activate(fur)
         bpy.ops.pelt.preset_apply(name=args.preset)
@@ -92,20 +97,21 @@ def main(argv=None):
     record("operator clicked: Bake Textures (invoke)", times)
     record("timer step after: Bake Textures (invoke)", steps)
     activate(bear)
-    F.remove(fur)
+    LIFE.remove(fur)
     record("operator: Add Fur", [timed(lambda: bpy.ops.pelt.add_fur(preset=args.preset))])
-    F.remove(F.coat_of(bear))
-    record("operator clicked: Add Fur (invoke)", [timed(lambda: F.create(bpy.context, bear, preset=args.preset, defer=True))])
+    LIFE.remove(O.coat_of(bear))
+    record("operator clicked: Add Fur (invoke)", [timed(lambda: live.request(LIFE.create(bpy.context, bear, preset=args.preset, build=False), delay=0.0))])
     record("timer step after: Add Fur (invoke)", drain(live))
 
-    print(f"# Longest UI-thread call, demo bear ({len(bear.data.vertices)} skin vertices), preset {args.preset}, "
-          f"bpy {bpy.app.version_string}")
-    print("| call | longest (s) | calls timed |\n|---|---:|---:|")
-    for what, longest, n in rows:
-        print(f"| {what} | {longest:.3f} | {n} |")
     live_path = [r for r in rows if not r[0].startswith("operator:")]   # what a user's clicks and drags wait for
     worst = max(live_path, key=lambda r: r[1])
-    print(f"\nlive path worst: {worst[0]} {worst[1]:.3f} s (bar 1 s: {'met' if worst[1] <= 1.0 else 'MISSED'})")
+    REPORT.line(f"The longest single call on Blender's UI thread, on the demo's bear ({len(bear.data.vertices):,} skin vertices, "
+                f"preset {args.preset}), each call timed {args.repeat} times; *operator:* rows are a script's call (the whole "
+                f"bake at once), every other row is what a click or a drag waits for. Longest of those: {worst[0]}, "
+                f"{worst[1]:.3f} s.")
+    REPORT.line()
+    REPORT.table(["call", "longest (s)", "calls timed"], [(what, f"{longest:.3f}", n) for what, longest, n in rows])
+    REPORT.write()
     return 0
 
 

@@ -1,15 +1,16 @@
 """What fur that moves costs, and how it moves.
 
-    python benchmarks/motion.py [--quick] [--lag-only | --cost-only]
+    .venv/bin/python -m benchmarks.motion [--quick] [--lag-only | --cost-only] [--out DIR]
 
 1. Cost, at 100k skin vertices and 32 shells (fins on every edge, textures at 64 texels: the
    geometry is what is measured): the coat's evaluation time with each motion part against the still
    coat in the same run, forced (every part re-evaluated), and on playback (a frame change: the still
    coat and droop alone do not re-evaluate at all; wind and inertia do, every frame).
 2. Lag and settle, on the demo's head turn (48 frames, the turn in the first half, then still) with
-   the demo's inertia (1.5 Hz, damping 0.25): per frame, the mean offset of the fin tips from the still
-   coat's (a copy of the bear without motion), as a fraction of the fur height: the peak, where it
-   peaks, the largest after the turn stops, and the frame from which it stays below a tenth of the peak.
+   the demo's inertia (1.5 Hz, damping 0.25): per frame, the mean offset of the coat's tips (the top
+   shell's vertices and the fins' tops: every vertex at height 1) from the still coat's (a copy of the
+   bear without motion), as a fraction of the fur height: the peak, where it peaks, the largest after
+   the turn stops, and the frame from which it stays below a tenth of the peak. Writes DIR/motion.md.
 """
 
 from __future__ import annotations
@@ -20,9 +21,8 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from benchmarks.common import install  # noqa: E402  (sets the user folder before bpy)
+from devtools.results import Report, command_line  # noqa: E402
+from devtools.blender import install  # noqa: E402  (sets the user folder before bpy)
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
@@ -40,14 +40,14 @@ def coat_positions(obj):
 
 
 def cost(pelt, segments, rings, repeat):
-    F = pelt.addon.fur
+    O = pelt.addon.coat.owners
     bpy.ops.wm.read_factory_settings(use_empty=True)
     import addon_utils
     addon_utils.enable("bl_ext.user_default.pelt", default_set=True)
     bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=rings)
     s = bpy.context.active_object
     assert bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=32, auto_shells=False) == {"FINISHED"}
-    fur = F.coat_of(s)
+    fur = O.coat_of(s)
     scene = bpy.context.scene
     dg = bpy.context.evaluated_depsgraph_get()
     rows = []
@@ -70,23 +70,24 @@ def cost(pelt, segments, rings, repeat):
         verts = len(fur.evaluated_get(dg).data.vertices)
         rows.append((name, statistics.median(forced), statistics.median(playback), verts))
     base = rows[0][1]
-    print(f"## Cost: {len(s.data.vertices):,} skin vertices, 32 shells, bpy {bpy.app.version_string}")
-    print("| motion | evaluation (x still) | a frame of playback (s) | vertices |\n|---|---:|---:|---:|")
-    for name, forced, playback, verts in rows:
-        print(f"| {name} | {forced / base:.2f} | {playback:.3f} | {verts:,} |")
+    REPORT.line(f"**Cost**: a UV sphere of {len(s.data.vertices):,} skin vertices, 32 shells and fins on every edge; the "
+                f"coat's evaluation forced, as a ratio to the still coat's, and a frame of playback (median of {repeat}).")
+    REPORT.line()
+    REPORT.table(["motion", "evaluation / still coat", "a frame of playback (s)", "vertices"],
+                 [(name, f"{forced / base:.2f}×", f"{playback:.3f}", f"{verts:,}") for name, forced, playback, verts in rows])
 
 
 def lag(pelt, frames):
-    from helpers import activate, demo_bear
+    from devtools.scenes import activate, demo_bear
     scene, bear, fur, demo = demo_bear(pelt, "--frames", str(frames), "--motion")
-    F = pelt.addon.fur
+    O = pelt.addon.coat.owners
     demo.animate_head(bpy.data.objects["BearRig"], frames, stop_half_way=True)
     fur.pelt.auto_shells = False                   # one topology for both coats
     twin = bear.copy()                             # the same mesh and armature: the still reference
     scene.collection.objects.link(twin)
     activate(twin)
     assert bpy.ops.pelt.add_fur(preset="bear", shells=fur.pelt.render_shells, auto_shells=False) == {"FINISHED"}
-    still = F.coat_of(twin)
+    still = O.coat_of(twin)
     still.pelt.height = fur.pelt.height
     fur.pelt.motion_inertia, fur.pelt.motion_spring, fur.pelt.motion_damping = 1.0, 1.5, 0.25
     height = fur.pelt.height
@@ -103,11 +104,16 @@ def lag(pelt, frames):
     peak = int(series.argmax())
     above = np.flatnonzero(series >= 0.1 * series[peak])
     settled = int(above[-1]) + 1 if above[-1] + 1 < frames else None   # from here on, below a tenth for good
-    print(f"## Lag: the demo's head turn, {frames} frames (turn in frames 1-{frames // 2}), bpy {bpy.app.version_string}")
-    print("frame: " + " ".join(f"{f + 1}:{v:.3f}" for f, v in enumerate(series)))
-    print(f"peak {series[peak]:.3f} of the fur height at frame {peak + 1}; after the turn stops (frame {frames // 2}) "
-          f"the largest is {series[frames // 2:].max():.3f}; below a tenth of the peak for good from frame "
-          f"{'never' if settled is None else settled + 1}")
+    REPORT.line(f"**Lag**: the demo's head turn, {frames} frames (the turn in frames 1–{frames // 2}, then still), inertia 1 at "
+                f"1.5 Hz, damping 0.25: the mean offset of the coat's tips (every vertex at height 1: the top shell and the "
+                f"fins' tops) from the still coat's, as a fraction of the fur height. Peak {series[peak]:.3f} at frame "
+                f"{peak + 1}; after the turn stops the largest is {series[frames // 2:].max():.3f}; below a tenth of the peak "
+                f"for good from frame {'never' if settled is None else settled + 1}.")
+    REPORT.line()
+    REPORT.line("Frame by frame: " + ", ".join(f"{f + 1}: {v:.3f}" for f, v in enumerate(series)) + ".")
+
+
+REPORT = None   # this run's report (main makes it)
 
 
 def main(argv=None):
@@ -115,12 +121,16 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="a 10k-vertex sphere and a 16-frame turn")
     ap.add_argument("--lag-only", action="store_true")
     ap.add_argument("--cost-only", action="store_true")
+    ap.add_argument("--out", type=Path, default=None, help="where the report goes (default benchmarks/results)")
     args = ap.parse_args(argv)
+    global REPORT
+    REPORT = Report("motion", command_line("benchmarks.motion", argv if argv is not None else sys.argv[1:]), args.out)
     pelt = install()
     if not args.lag_only:
         cost(pelt, *((140, 70) if args.quick else (448, 224)), repeat=3 if args.quick else 5)
     if not args.cost_only:
         lag(pelt, 16 if args.quick else 48)
+    REPORT.write()
     return 0
 
 

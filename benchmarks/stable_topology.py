@@ -1,12 +1,12 @@
 """What stable topology costs on the demo's head turn, against the coat that adapts every frame.
 
-    python benchmarks/stable_topology.py [--frames N] [--rounds R]
+    .venv/bin/python -m benchmarks.stable_topology [--frames N] [--rounds R] [--out DIR]
 
 The demo's bear (Auto shells) turns its head over N frames (default 48). Each frame is evaluated with
 Stable Topology Off (the count follows the camera every frame, as the viewport does by default) and
 Always (the shot's largest count and fins on every edge, as renders do by default); then again with
 the camera flying in from three times its distance. Reported: the vertex counts, and the evaluation
-time of all frames as a median ratio of R interleaved passes.
+time of all frames as a median ratio of R interleaved passes. Writes DIR/stable_topology.md.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from benchmarks.common import ROOT, demo_file, install  # noqa: E402  (sets the user folder before bpy)
+from devtools.results import Report, command_line  # noqa: E402
+from devtools.blender import ROOT, demo_file, install  # noqa: E402  (sets the user folder before bpy)
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
@@ -50,17 +50,20 @@ def report(pelt, scene, fur, args, label):
         for mode in times:   # interleaved: this machine's speed drifts within a minute
             fur.pelt.stable_mode = mode
             if mode == "ALWAYS":
-                pelt.addon.fur.scan_shot(scene)
+                pelt.addon.coat.shot.scan_shot(scene)
             seconds, counts[mode] = one_pass(scene, fur, args.frames)
             times[mode].append(seconds)
     ratio = float(np.median(np.array(times["ALWAYS"]) / np.array(times["OFF"])))
     adaptive, stable = np.array(counts["OFF"]), np.array(counts["ALWAYS"])
-    print(f"{label}: {len(bpy.data.objects['Bear'].data.vertices)} skin vertices, stable count {fur.pelt.stable_shells} shells")
-    print(f"  adaptive (Off): {adaptive.min()}-{adaptive.max()} vertices, mean {adaptive.mean():.0f}, "
-          f"{len(np.unique(adaptive))} distinct counts, changes on {int((np.diff(adaptive) != 0).sum())} of {args.frames - 1} frame steps")
-    print(f"  stable (Always): {stable.min()}-{stable.max()} vertices ({stable.mean() / adaptive.mean():.2f}x the adaptive mean)")
-    print(f"  evaluation of all frames: stable {ratio:.2f}x adaptive (median of {args.rounds} interleaved passes; "
-          f"medians {np.median(times['ALWAYS']):.2f} s and {np.median(times['OFF']):.2f} s)", flush=True)
+    ROWS.append((label, fur.pelt.stable_shells, f"{adaptive.min():,}–{adaptive.max():,} (mean {adaptive.mean():,.0f})",
+                 f"{int((np.diff(adaptive) != 0).sum())} of {args.frames - 1}", f"{stable.min():,}",
+                 f"{stable.mean() / adaptive.mean():.2f}×", f"{ratio:.2f}×"))
+
+
+ROWS = []
+
+
+REPORT = None   # this run's report (main makes it)
 
 
 def main(argv=None):
@@ -68,7 +71,10 @@ def main(argv=None):
     ap.add_argument("--frames", type=int, default=48)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--resolution", type=int, default=480, help="the render size Auto shells count for (the demo's)")
+    ap.add_argument("--out", type=Path, default=None, help="where the report goes (default benchmarks/results)")
     args = ap.parse_args(argv)
+    global REPORT
+    REPORT = Report("stable_topology", command_line("benchmarks.stable_topology", argv if argv is not None else sys.argv[1:]), args.out)
     pelt = install()
     bpy.ops.wm.open_mainfile(filepath=demo_file("--resolution", str(args.resolution), "--samples", "1"), load_ui=False)
     scene, fur = bpy.context.scene, bpy.data.objects["Bear Fur"]
@@ -81,6 +87,13 @@ def main(argv=None):
         cam.location = target * scale
         cam.keyframe_insert("location", frame=frame)
     report(pelt, scene, fur, args, "with the camera flying in from 3x its distance")
+    REPORT.line(f"The demo's bear, {len(bpy.data.objects['Bear'].data.vertices):,} skin vertices, Auto shells counted for "
+                f"{args.resolution} px; Off adapts every frame, Always keeps the shot's largest count and fins on every edge "
+                f"(as renders do by default). Evaluation: every frame of the shot, median of {args.rounds} interleaved passes.")
+    REPORT.line()
+    REPORT.table(["shot", "stable shells", "adaptive vertices", "adaptive count changes", "stable vertices",
+                  "stable / adaptive mean", "evaluation, stable / adaptive"], ROWS)
+    REPORT.write()
     return 0
 
 

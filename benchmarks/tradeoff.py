@@ -1,6 +1,6 @@
 """Speed against accuracy: Pelt's shells and fins against the same strands as real hair curves.
 
-    python benchmarks/tradeoff.py [--quick] [--out DIR] [--size PX] [--samples N]
+    .venv/bin/python -m benchmarks.tradeoff [--quick] [--out DIR] [--size PX] [--samples N]
 
 Scene: the demo's bear with its camera and lights, a grazing camera along its side and the main camera
 pulled back 3x ("far"); --quick: a furry sphere instead (not the bear: at the bear preset's density
@@ -27,12 +27,13 @@ the very same curves agree only about 0.78 there; Cycles' 16-sample coverage of 
 aliasing. EEVEE's curves at 16 samples would cost 16 times their one-sample render (measured: linear
 in samples), hours a frame on the bear here.
 
-    python benchmarks/tradeoff.py --fringe          only the resolved fringe: the bear's main and grazing
-                                                    cameras, a few configurations, no EEVEE curves
-    python benchmarks/tradeoff.py --curve-samples   only EEVEE's curves at 1 and 4 samples (seconds)
+    .venv/bin/python -m benchmarks.tradeoff --fringe          only the resolved fringe: the bear's main and grazing
+                                                              cameras, a few configurations, no EEVEE curves
+    .venv/bin/python -m benchmarks.tradeoff --curve-samples   only EEVEE's curves at 1 and 4 samples (seconds)
 
 Writes DIR/tradeoff.csv, DIR/tradeoff.md and DIR/tradeoff.png (SSIM against render-time ratio, the
-Pareto front marked). Every figure is from the software renderer this machine has.
+Pareto front marked); the other modes DIR/fringe.md, DIR/fringe_engines.md, DIR/lod.md and
+DIR/curve_samples.md. Every figure is from the software renderer this machine has.
 """
 
 from __future__ import annotations
@@ -43,24 +44,26 @@ import math
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from benchmarks.common import ROOT, evaluate, install  # noqa: E402  (sets the user folder before bpy)
+from devtools.blender import ROOT, evaluate, install  # noqa: E402  (sets the user folder before bpy)
+from devtools.results import Report, command_line  # noqa: E402
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
-from benchmarks import metrics  # noqa: E402
-from benchmarks.engines import EEVEE, render  # noqa: E402
+from devtools import metrics  # noqa: E402
+from devtools.scenes import eevee, render  # noqa: E402
+
+EEVEE = eevee()
 
 FIELDS = ["camera", "config", "vertices", "textures", "texture_mib", "materials", "eval_s", "first_render_s",
           "render_s", "render_ratio", "ssim", "ssim_cycles", "ssim_full_coat", "colour_diff", "fringe_iou",
           "fringe_iou_16"]
+COMMAND = ".venv/bin/python -m benchmarks.tradeoff"   # this run's, as typed (main sets it)
 FRINGE_SAMPLES = 16   # enough for coverage, not aliasing, in both engines (the ceiling rows show it)
 
 
 def sphere_scene(pelt, density):
-    from helpers import bare_stage, skin_sphere
+    from devtools.scenes import bare_stage, skin_sphere
     bpy.ops.wm.read_factory_settings(use_empty=False)
     import addon_utils
     addon_utils.enable("bl_ext.user_default.pelt", default_set=True)
@@ -69,12 +72,12 @@ def sphere_scene(pelt, density):
     assert bpy.ops.pelt.add_fur(preset="bear", density=density, resolution=64) == {"FINISHED"}
     bpy.ops.mesh.primitive_plane_add(size=12, location=(0.0, 0.0, -1.1))   # a ground for the coat's shadow
     cam = scene.camera
-    return scene, skin, pelt.addon.fur.coat_of(skin), {"main": (cam.location.copy(), (0.0, 0.0, 0.0)),
+    return scene, skin, pelt.addon.coat.owners.coat_of(skin), {"main": (cam.location.copy(), (0.0, 0.0, 0.0)),
                                                         "grazing": ((2.2, -3.4, 0.2), (1.0, 0.0, 0.0))}
 
 
 def bear_scene(pelt, size):
-    from helpers import demo_bear
+    from devtools.scenes import demo_bear
     scene, bear, fur, _ = demo_bear(pelt, "--resolution", str(size))
     main = (tuple(scene.camera.location), (0.0, 0.0, 1.3))
     far = (tuple(np.array(main[1]) + 3.0 * (np.array(main[0]) - np.array(main[1]))), main[1])   # pulled back 3x
@@ -105,9 +108,9 @@ def reference_curves(pelt, scene, fur, segments):
 
 
 def cost(pelt, fur):
-    owned = pelt.addon.fur.owned(fur)
+    owned = pelt.addon.coat.owners.owned(fur)
     images = [x for x in owned if isinstance(x, bpy.types.Image)]
-    nbytes = sum(pelt.addon.bake.image_bytes(im) for im in images)
+    nbytes = sum(pelt.addon.images.image_bytes(im) for im in images)
     materials = len([x for x in owned if isinstance(x, bpy.types.Material)])
     return len(images), nbytes / 2**20, materials
 
@@ -166,9 +169,16 @@ def resolved_fringe(scene, size, curves, other, fur):
 
 
 def coat_fringe(scene, size, fringe):
-    """The visible coat's resolved fringe IoU against ``fringe`` (resolved_fringe's answer)."""
+    """The visible coat's resolved fringe IoU against ``fringe`` (resolved_fringe's answer). Rendered
+    without shadow maps: the fringe is the alpha, which shadows do not change, and a coat whose every
+    shell casts (Full) took ten minutes a 16-sample render with them here."""
     ref, body, _ = fringe
-    return fringe_iou(render(scene, size, FRINGE_SAMPLES, EEVEE)[0], ref, body)
+    shadows = scene.eevee.use_shadows
+    scene.eevee.use_shadows = False
+    try:
+        return fringe_iou(render(scene, size, FRINGE_SAMPLES, EEVEE)[0], ref, body)
+    finally:
+        scene.eevee.use_shadows = shadows
 
 
 BASE = {"auto_shells": True, "fins": True, "silhouette_fins": False, "shadows": "PROXY", "culling": False}
@@ -202,14 +212,14 @@ def apply(pelt, fur, settings, resolution, baked_slices):
     want = str(settings.get("resolution", resolution))
     if s.slices != slices or s.resolution != want:
         s.slices, s.resolution = slices, want
-        pelt.addon.fur.build(bpy.context, fur)
+        pelt.addon.coat.build.build(bpy.context, fur)
     s.fur_shadows = settings["shadows"]
     s.camera_culling = settings["culling"]
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="a furry sphere, fewer configurations (the test suite's run)")
+    ap.add_argument("--quick", action="store_true", help="a furry sphere, fewer configurations")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     ap.add_argument("--size", type=int, default=0, help="image side (default 128, --quick 64)")
     ap.add_argument("--samples", type=int, default=0, help="EEVEE samples (default 2, --quick 1); Cycles gets 4x")
@@ -227,6 +237,8 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=0, metavar="N",
                     help="--fringe: also the default for N more draws of the coat's strands, each against its own curves")
     args = ap.parse_args(argv)
+    global COMMAND
+    COMMAND = command_line("benchmarks.tradeoff", argv if argv is not None else sys.argv[1:])
     size = args.size or (48 if args.quick else 128)
     samples = args.samples or (1 if args.quick else 2)
     global TWICE, IMAGES
@@ -234,13 +246,13 @@ def main(argv=None):
     IMAGES = args.images
     pelt = install()
     if args.lod:
-        return level_of_detail(pelt, args.lod, samples)
+        return level_of_detail(pelt, args.lod, samples, args.out)
     if args.fringe:
         return fringe_only(pelt, size, args.out, args.seeds)
     if args.curve_samples:
-        return curve_samples(pelt)
+        return curve_samples(pelt, args.out)
     if args.fringe_engines:
-        return fringe_engines(pelt)
+        return fringe_engines(pelt, args.out)
     scene, skin, fur, cameras = sphere_scene(pelt, args.density) if args.quick else bear_scene(pelt, size)
     scene.render.film_transparent = True
     resolution, slices = fur.pelt.resolution, fur.pelt.slices
@@ -306,8 +318,10 @@ def main(argv=None):
     return 0
 
 
-def level_of_detail(pelt, size, samples):
+def level_of_detail(pelt, size, samples, out):
     """Auto shells near and far on the bear at ``size`` pixels: vertices and SSIM against 64 shells."""
+    report = Report("lod", COMMAND, out)
+    rows = []
     scene, bear, fur, cameras = bear_scene(pelt, size)
     scene.render.film_transparent = True
     resolution, slices = fur.pelt.resolution, fur.pelt.slices
@@ -323,8 +337,12 @@ def level_of_detail(pelt, size, samples):
         body = render(scene, size, 1, "CYCLES")[0][..., 3] > 0.5
         fur.hide_render = False
         full, auto = shots["64 shells"], shots["default"]
-        print(f"{cam_name:5s} {size} px: Auto {auto[1]} vertices ({auto[1] / full[1]:.0%} of 64 shells' {full[1]}), "
-              f"SSIM against 64 shells {compare(auto[0], full[0], body)[0]:.3f}", flush=True)
+        rows.append((cam_name, f"{auto[1]:,}", f"{full[1]:,}", f"{auto[1] / full[1]:.0%}", f"{compare(auto[0], full[0], body)[0]:.3f}"))
+    report.line(f"The demo's bear at {size} px, EEVEE {samples} samples, no curves: Auto (the default) against the full coat "
+                f"(64 shells), SSIM of luminance downsampled 2×.")
+    report.line()
+    report.table(["camera", "Auto vertices", "64 shells' vertices", "Auto's share", "SSIM against 64 shells"], rows)
+    report.write()
     return 0
 
 
@@ -345,9 +363,8 @@ def fringe_only(pelt, size, out: Path, seeds=0):
     reach = np.linalg.norm(points - points[:, :1], axis=2).max(axis=1) / fur.pelt.height
     strays = f"{int((reach > 2).sum())} of {len(reach)} curves reach further than 2 fur heights from their roots (furthest {reach.max():.2f})"
     print(strays, flush=True)
-    lines = [f"Scene: demo bear; {size} px; the coat in EEVEE and the curves in Cycles, {FRINGE_SAMPLES} samples each; "
-             f"bpy {bpy.app.version_string}; software renderer (Mesa llvmpipe). Fringe: alpha > 0.5 outside the bare skin.", "",
-             strays + ".", "", "| camera | configuration | fringe IoU |", "|---|---|---|"]
+    lines = [f"The demo's bear, {size} px; the coat in EEVEE and the curves in Cycles, {FRINGE_SAMPLES} samples each. "
+             f"Fringe: alpha > 0.5 outside the bare skin. {strays}.", "", "| camera | configuration | fringe IoU |", "|---|---|---|"]
     for cam_name in ("main", "grazing"):
         aim(scene.camera, *cameras[cam_name])
         fringe = resolved_fringe(scene, size, curves, other, fur)
@@ -360,8 +377,9 @@ def fringe_only(pelt, size, out: Path, seeds=0):
             print(f"{cam_name:8s} {name:25s} fringe IoU {value:.3f}", flush=True)
         apply(pelt, fur, dict(BASE), resolution, slices)
     lines += seed_spread(pelt, scene, fur, cameras, size, seeds)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "fringe.md").write_text("\n".join(lines) + "\n")
+    report = Report("fringe", COMMAND, out)
+    report.lines = lines
+    report.write()
     return 0
 
 
@@ -375,7 +393,7 @@ def seed_spread(pelt, scene, fur, cameras, size, seeds):
     base = fur.pelt.seed
     for k in range(1, seeds + 1):
         fur.pelt.seed = base + k
-        pelt.addon.fur.build(bpy.context, fur, force=True)
+        pelt.addon.coat.build.build(bpy.context, fur, force=True)
         apply(pelt, fur, dict(BASE), fur.pelt.resolution, fur.pelt.slices)
         curves, other = reference_curves(pelt, scene, fur, segments=8)
         for cam_name in seen:
@@ -388,7 +406,7 @@ def seed_spread(pelt, scene, fur, cameras, size, seeds):
     return rows + [f"| {cam_name} | default, mean of seeds +1 … +{seeds} | {np.mean(v):.3f} |" for cam_name, v in seen.items()]
 
 
-def fringe_engines(pelt):
+def fringe_engines(pelt, out):
     """The resolved fringe's stand-in checked: on the quick sphere (few enough curves for EEVEE at
     FRINGE_SAMPLES), EEVEE's curves against Cycles' and the coat against each."""
     scene, skin, fur, cameras = sphere_scene(pelt, 5000.0)
@@ -399,22 +417,30 @@ def fringe_engines(pelt):
     coat = render(scene, 128, FRINGE_SAMPLES, EEVEE)[0]
     fur.hide_render, curves.hide_render = True, False
     eevee_curves = render(scene, 128, FRINGE_SAMPLES, EEVEE)[0]
-    print(f"{len(curves.data.curves)} curves, 128 px, {FRINGE_SAMPLES} samples, main camera: fringe IoU "
-          f"Cycles' second seed {ceiling:.3f}, EEVEE's curves against Cycles' {fringe_iou(eevee_curves, ref, body):.3f}; "
-          f"the coat against Cycles' curves {fringe_iou(coat, ref, body):.3f}, against EEVEE's {fringe_iou(coat, eevee_curves, body):.3f}",
-          flush=True)
+    report = Report("fringe_engines", COMMAND, out)
+    report.line(f"Does Cycles' resolved curves stand in for EEVEE's? A furry sphere of {len(curves.data.curves):,} curves, 128 px, "
+                f"{FRINGE_SAMPLES} samples, main camera; fringe IoU:")
+    report.line()
+    report.table(["what", "against", "fringe IoU"], [
+        ("Cycles' curves, second seed", "Cycles' curves", f"{ceiling:.3f}"),
+        ("EEVEE's curves", "Cycles' curves", f"{fringe_iou(eevee_curves, ref, body):.3f}"),
+        ("the coat", "Cycles' curves", f"{fringe_iou(coat, ref, body):.3f}"),
+        ("the coat", "EEVEE's curves", f"{fringe_iou(coat, eevee_curves, body):.3f}")])
+    report.write()
     return 0
 
 
-def curve_samples(pelt):
+def curve_samples(pelt, out):
     """EEVEE's curves render at 1 (twice: the first compiles) and 4 samples: seconds each."""
     scene, skin, fur, _ = sphere_scene(pelt, 5000.0)
     scene.render.film_transparent = True
     curves, _ = reference_curves(pelt, scene, fur, segments=8)
     fur.hide_render = True
     times = [render(scene, 128, n, EEVEE)[1] for n in (1, 1, 4)]
-    print(f"{len(curves.data.curves)} curves, EEVEE 128 px: 1 sample {times[0]:.1f} s, again {times[1]:.1f} s, "
-          f"4 samples {times[2]:.1f} s ({times[2] / times[1]:.2f}x)", flush=True)
+    report = Report("curve_samples", COMMAND, out)
+    report.line(f"{len(curves.data.curves):,} curves, EEVEE 128 px: 1 sample {times[0]:.1f} s, again {times[1]:.1f} s, "
+                f"4 samples {times[2]:.1f} s ({times[2] / times[1]:.2f}× one sample's second render).")
+    report.write()
     return 0
 
 
@@ -426,8 +452,8 @@ def write(out: Path, rows, size, samples, scene_name):
         for r in rows:
             w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
     fmt = lambda v, p=3: "" if v is None else (f"{v:.{p}f}" if isinstance(v, float) else str(v))   # noqa: E731
-    lines = [f"Scene: {scene_name}; {size} px; EEVEE {samples} samples, Cycles {4 * samples}; bpy {bpy.app.version_string}; "
-             "software renderer (Mesa llvmpipe). Ratios are to the curves' EEVEE render in the same run.", "",
+    lines = [f"Scene: {scene_name}; {size} px; EEVEE {samples} samples, Cycles {4 * samples}. Render-time ratios are to the "
+             "curves' EEVEE render in the same run (rendered once).", "",
              "| camera | configuration | vertices | textures (MiB) | render vs curves | SSIM | SSIM vs Cycles curves | SSIM vs 64 shells | fringe IoU | fringe IoU, 16 samples vs Cycles' curves | colour diff |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -435,7 +461,9 @@ def write(out: Path, rows, size, samples, scene_name):
         lines.append(f"| {r['camera']} | {r['config']} | {r['vertices']} | {tex} | {fmt(r.get('render_ratio'), 2) + ('x' if r.get('render_ratio') is not None else '')} | "
                      f"{fmt(r.get('ssim'))} | {fmt(r.get('ssim_cycles'))} | {fmt(r.get('ssim_full_coat'))} | {fmt(r.get('fringe_iou'))} | "
                      f"{fmt(r.get('fringe_iou_16'))} | {fmt(r.get('colour_diff'))} |")
-    (out / "tradeoff.md").write_text("\n".join(lines) + "\n")
+    report = Report("tradeoff", COMMAND, out)
+    report.lines = lines
+    report.write()
     plot(out / "tradeoff.png", [r for r in rows if r["camera"] == "main" and "textures" in r])
 
 

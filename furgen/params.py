@@ -30,7 +30,7 @@ class ParamSpec:
 
 
 SPECS: dict[str, ParamSpec] = {s.name: s for s in (
-    ParamSpec("shells", "count", 1, 256, 32, "Number of shell slices", integer=True),
+    ParamSpec("shells", "count", 1, 256, 32, "Slices baked into the shell textures: the most shells a coat can draw", integer=True),
     ParamSpec("resolution", "texels", 16, 4096, 512, "Texture size of one tile (a power of two)", integer=True),
     ParamSpec("max_height", "surface units", 0.0, 1e4, 0.08, "Height of the top shell above the skin"),
     ParamSpec("tile_size", "surface units", 1e-6, 1e6, 0.25, "Side of the square texture tile on the surface"),

@@ -15,7 +15,8 @@ import math
 import bpy
 
 from .. import compat
-from . import attributes as A
+from .. import settings as S
+from .. import attributes as A
 from .nodetree import Tree, add_driver, interface
 
 SHADING_NAME = "Pelt Fur Shading"
@@ -23,16 +24,6 @@ SHADING_VERSION = 17
 SHADING_TAG = "pelt_shading_version"
 LIGHTS_TAG = "pelt_lights_key"
 
-# Material parameters, described once: (group input, property name, default)
-SETTINGS = [
-    ("Root Color", "root_color", (0.06, 0.035, 0.02, 1.0)),
-    ("Tip Color", "tip_color", (0.42, 0.27, 0.14, 1.0)),
-    ("Self Shadow", "self_shadow", 0.35),
-    ("Sheen Strength", "sheen_strength", 0.6),
-    ("Shell Fade Angle", "shell_fade_angle", math.radians(12.0)),
-    ("Fin Fade Angle", "fin_fade_angle", math.radians(25.0)),
-    ("Sheen Shadowing", "sheen_shadowing", 1.0),
-]
 _EPS = 1e-6
 
 
@@ -57,13 +48,7 @@ def shading_group():
         ("Sheen", "INPUT", "NodeSocketColor", {"default_value": (0, 0, 0, 1)}),
         ("Irradiance", "INPUT", "NodeSocketColor", {"default_value": (0, 0, 0, 1)}),
         ("Is Fin", "INPUT", "NodeSocketFloat", {"default_value": 0.0}),
-        ("Root Color", "INPUT", "NodeSocketColor", {"default_value": SETTINGS[0][2]}),
-        ("Tip Color", "INPUT", "NodeSocketColor", {"default_value": SETTINGS[1][2]}),
-        ("Self Shadow", "INPUT", "NodeSocketFloat", {"default_value": 0.35, "min_value": 0.0, "max_value": 1.0}),
-        ("Sheen Strength", "INPUT", "NodeSocketFloat", {"default_value": 0.6, "min_value": 0.0}),
-        ("Shell Fade Angle", "INPUT", "NodeSocketFloat", {"default_value": SETTINGS[4][2], "subtype": "ANGLE"}),
-        ("Fin Fade Angle", "INPUT", "NodeSocketFloat", {"default_value": SETTINGS[5][2], "subtype": "ANGLE"}),
-        ("Sheen Shadowing", "INPUT", "NodeSocketFloat", {"default_value": 1.0, "min_value": 0.0, "max_value": 1.0}),
+        *S.interface_inputs(S.LOOK),   # the look: Root Color … Sheen Shadowing
     ])
     t = Tree(tree)
     gi = t.node("NodeGroupInput")
@@ -302,7 +287,8 @@ def _common(t: Tree, lights, tangent=None, fixed=None):
     # renders without Pelt, which is not needed to read them.
     for socket_name, value in fixed.items():
         shade.inputs[socket_name].default_value = value
-    for socket_name, key, _default in SETTINGS:
+    for socket_name, row in S.inputs_of(S.LOOK):
+        key = row.key
         if socket_name in fixed:
             continue
         look = t.node("ShaderNodeAttribute", attribute_type="OBJECT", attribute_name=look_attribute(key))
@@ -423,7 +409,8 @@ def look_attribute(key: str) -> str:
 
 def apply_look(obj, settings: dict):
     """Write a coat's look settings where its materials read them (no material changes)."""
-    for _socket, key, _default in SETTINGS:
+    for _socket, row in S.inputs_of(S.LOOK):
+        key = row.key
         if key in settings:
             value = settings[key]
             obj[look_attribute(key)] = tuple(float(c) for c in value) if isinstance(value, (tuple, list)) else float(value)

@@ -9,39 +9,24 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # furgen is also a top-level package: python -m furgen, bpy-free tests
+sys.path.insert(0, str(ROOT))  # furgen and devtools are top-level packages too: bpy-free tests, shared helpers
 
 # Must be set before bpy is first imported, so nothing touches the real user configuration.
 _USER = tempfile.mkdtemp(prefix="pelt-user-")
 os.environ["BLENDER_USER_RESOURCES"] = _USER
+
+from devtools.blender import build_zip, extension_tool  # noqa: E402,F401  (after the user folder is set)
+from devtools.scenes import EXTENSION_MODULE  # noqa: E402
 
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "render: renders an image with EEVEE or Cycles (64-128 px, few samples)")
 
 
-EXTENSION_MODULE = "bl_ext.user_default.pelt"
-
-
-def extension_tool():
-    """Blender's own extension CLI, shipped inside the bpy wheel."""
-    import glob
-    for p in sys.path:
-        found = glob.glob(os.path.join(p, "bpy", "*", "scripts", "addons_core", "bl_pkg", "cli", "blender_ext.py"))
-        if found:
-            return found[0]
-    raise RuntimeError("blender_ext.py not found: is the bpy wheel installed?")
-
-
 @pytest.fixture(scope="session")
 def pelt_zip(tmp_path_factory):
     """The extension built from this checkout by Blender's tool, as a user would download it."""
-    import subprocess
-    out = tmp_path_factory.mktemp("dist")
-    subprocess.run([sys.executable, extension_tool(), "build", "--source-dir", str(ROOT), "--output-dir", str(out)],
-                   check=True, capture_output=True)
-    (zip_path,) = out.glob("pelt-*.zip")
-    return zip_path
+    return build_zip(tmp_path_factory.mktemp("dist"))
 
 
 def _enable():

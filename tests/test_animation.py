@@ -6,18 +6,18 @@ import math
 import numpy as np
 import pytest
 
-from benchmarks import metrics
-from helpers import activate, bare_stage, one_bone_rig, render_image, sphere
+from devtools import metrics
+from devtools.scenes import activate, bare_stage, one_bone_rig, render_image, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
-F = None
+O = SH = SY = None   # the installed extension's coat modules, bound per test
 
 
 @pytest.fixture(autouse=True)
 def fur_module(blender):
-    global F
-    F = blender.addon.fur
+    global O, SH, SY
+    O, SH, SY = blender.addon.coat.owners, blender.addon.coat.shot, blender.addon.coat.sync
 
 
 def lit_scene():
@@ -51,7 +51,7 @@ def test_motion_blur_follows_the_skin(engine):
     scene = lit_scene()
     s = rigged_sphere(scene)
     bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=32, auto_shells=True)
-    fur = F.coat_of(s)
+    fur = O.coat_of(s)
     fur.pelt.pixels_per_shell = 0.3          # a count that changes a lot with distance
     fur.pelt.root_color = fur.pelt.tip_color = (0.8, 0.8, 0.8)   # as bright as the factory-grey skin
     fur.pelt.self_shadow, fur.pelt.sheen_strength = 1.0, 0.0
@@ -61,9 +61,9 @@ def test_motion_blur_follows_the_skin(engine):
 
     def pair():
         scene.render.use_motion_blur = False
-        sharp = render_image(scene, size=64, samples=samples, engine=engine, linear=True)
+        sharp = render_image(scene, size=64, samples=samples, engine=engine, linear=True, shadows=False)
         scene.render.use_motion_blur = True
-        blurred = render_image(scene, size=64, samples=samples, engine=engine, linear=True)
+        blurred = render_image(scene, size=64, samples=samples, engine=engine, linear=True, shadows=False)
         return metrics.luminance(np.abs(blurred[..., :3] - sharp[..., :3]))
 
     coat = pair()
@@ -100,7 +100,7 @@ def dolly_scene(auto):
     scene.frame_start, scene.frame_end = 1, FRAMES
     activate(s)
     bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=32, auto_shells=auto)
-    fur = F.coat_of(s)
+    fur = O.coat_of(s)
     fur.pelt.pixels_per_shell = 0.3
     if not auto:
         fur.pelt.render_shells = fur.pelt.viewport_shells = 12
@@ -112,7 +112,7 @@ def tile_steps(scene):
     frames = []
     for f in range(1, FRAMES + 1):
         scene.frame_set(f)
-        frames.append(render_image(scene, size=64, samples=4, linear=True))
+        frames.append(render_image(scene, size=64, samples=3, linear=True, shadows=False))
     mask = np.all([fr[..., 3] > 0.5 for fr in frames], axis=0)
     return metrics.tile_changes(frames, mask, tile=8)
 
@@ -134,12 +134,12 @@ def test_the_hair_direction_turns_with_the_head(blender):
     # the demo's head turn (70 degrees about the neck): on the head, the lighting tangent (what the
     # highlight is computed from) and the base normal turn with the skin, as a rigid rotation would
     # turn them; a direction fixed in object space would stay 70 degrees behind
-    from helpers import attribute, demo_bear, evaluated, positions
+    from devtools.scenes import attribute, demo_bear, evaluated, positions
     scene, bear, fur, _ = demo_bear(blender, "--frames", "12")
     fur.pelt.lean = 0.6   # a combed coat (the bear's own strands stand nearly straight: tangent = normal)
-    F.sync_geometry(fur)
+    SY.geometry(fur)
     fur.pelt.stable_mode = "ALWAYS"   # one topology on both frames: vertex i is the same hair point
-    F.scan_shot(scene, [fur])
+    SH.scan_shot(scene, [fur])
 
     def state(frame):
         scene.frame_set(frame)

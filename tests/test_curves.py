@@ -6,7 +6,7 @@ import pytest
 
 import furgen
 from furgen import curves as C
-from helpers import activate, attribute, evaluated, mesh_object, positions, scaled_shape_key, sphere
+from devtools.scenes import activate, attribute, evaluated, mesh_object, positions, scaled_shape_key, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
@@ -25,7 +25,7 @@ def curves_of(obj):
 
 
 def strands_of(blender, fur):
-    params = blender.addon.fur.params_of(fur.pelt)
+    params = blender.addon.coat.params.params_of(fur.pelt)
     return params, furgen.place_strands(params, rng=fur.pelt.seed)
 
 
@@ -47,9 +47,9 @@ def test_curve_count_follows_density_and_the_local_uv_area(blender):
     activate(plane)
     import bpy
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=32, shells=4, auto_shells=False, density=20000) == {"FINISHED"}
-    fur = blender.addon.fur.coat_of(plane)
+    fur = blender.addon.coat.owners.coat_of(plane)
     pts, _, _ = curves_of(convert(fur))
-    per_tile = blender.addon.fur.params_of(fur.pelt).strand_count
+    per_tile = blender.addon.coat.params.params_of(fur.pelt).strand_count
     scale = fur.pelt.uv_scale
     for x0, uv_area in ((0.0, 0.16), (1.0, 0.04)):
         expected = per_tile * uv_area * scale ** 2
@@ -65,7 +65,7 @@ def test_each_curve_is_its_strand_in_length_and_thickness(blender):
     bpy.ops.mesh.primitive_plane_add(size=1.0)
     plane = bpy.context.active_object
     assert bpy.ops.pelt.add_fur(preset="bear", resolution=32, shells=8, auto_shells=False, density=4000) == {"FINISHED"}
-    fur = blender.addon.fur.coat_of(plane)
+    fur = blender.addon.coat.owners.coat_of(plane)
     pts, rad, strand = curves_of(convert(fur, segments=6))
     params, strands = strands_of(blender, fur)
     sub = strands.take(strand)
@@ -88,7 +88,7 @@ def test_tips_land_where_the_shells_draw_them(blender):
     s = sphere(segments=32, rings=16)
     activate(s)
     assert bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=8, auto_shells=False, density=3000) == {"FINISHED"}
-    fur = blender.addon.fur.coat_of(s)
+    fur = blender.addon.coat.owners.coat_of(s)
     curves = convert(fur, segments=16)
     pts, _, strand = curves_of(curves)
     params, strands = strands_of(blender, fur)
@@ -131,7 +131,7 @@ def test_curves_follow_the_surface_and_hold_their_look(blender):
     s = sphere()
     activate(s)
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=4, auto_shells=False, density=500) == {"FINISHED"}
-    fur = blender.addon.fur.coat_of(s)
+    fur = blender.addon.coat.owners.coat_of(s)
     obj = convert(fur)
     cv = obj.data
     assert obj.parent == s and cv.surface == s and cv.surface_uv_map == fur.pelt.uv_map
@@ -140,23 +140,23 @@ def test_curves_follow_the_surface_and_hold_their_look(blender):
     assert obj.get("pelt_root_color") is not None and mat.node_tree.nodes.get("Pelt Fur Shading")
     # removing the coat leaves the curves' sheen working: they hold the lookup texture and lights
     lights = fur.pelt.lights
-    blender.addon.fur.remove(fur)
+    blender.addon.coat.life.remove(fur)
     assert obj.pelt.lights == lights and lights.name in bpy.data.node_groups
     # re-converting a coat updates its curves instead of making copies
     activate(s)
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=4, auto_shells=False, density=500) == {"FINISHED"}
-    convert(blender.addon.fur.coat_of(s))
+    convert(blender.addon.coat.owners.coat_of(s))
     assert len([o for o in bpy.data.objects if o.type == "CURVES"]) == 1
     assert len(bpy.data.hair_curves) == 1
 
 
 def test_curves_refuse_a_coat_over_the_limit_before_making_anything(blender):
     import bpy
-    from helpers import datablock_names
+    from devtools.scenes import datablock_names
     s = sphere()
     activate(s)
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=4, auto_shells=False) == {"FINISHED"}
-    fur = blender.addon.fur.coat_of(s)
+    fur = blender.addon.coat.owners.coat_of(s)
     before = datablock_names()
     activate(fur)
     with pytest.raises(RuntimeError, match=r"about [\d,]+ curves .* over the limit of 1,000"):
@@ -170,7 +170,7 @@ def test_curves_without_uvs_follow_the_planar_projection_the_shells_use(blender)
     plane = bpy.context.active_object
     plane.data.uv_layers.remove(plane.data.uv_layers[0])
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=4, auto_shells=False, density=5000) == {"FINISHED"}
-    fur = blender.addon.fur.coat_of(plane)
+    fur = blender.addon.coat.owners.coat_of(plane)
     pts, _, _ = curves_of(convert(fur))
     assert len(pts) == pytest.approx(5000, rel=0.05)                 # density x area, unbound (no UVs)
     assert np.isfinite(pts).all()
@@ -183,7 +183,7 @@ def test_curves_follow_a_deforming_surface(blender):
     s = sphere()
     activate(s)
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=4, auto_shells=False, density=300) == {"FINISHED"}
-    obj = convert(blender.addon.fur.coat_of(s))
+    obj = convert(blender.addon.coat.owners.coat_of(s))
     swell = scaled_shape_key(s, 1.5, "Swell")
     rest = curves_of(obj)[0][:, 0]
     swell.value = 1.0
@@ -205,7 +205,7 @@ def test_curves_made_on_a_deformed_surface_stand_on_it_deformed_once(blender):
     s = sphere()
     activate(s)
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=4, auto_shells=False, density=300) == {"FINISHED"}
-    fur = blender.addon.fur.coat_of(s)
+    fur = blender.addon.coat.owners.coat_of(s)
     swell = scaled_shape_key(s, 1.5, "Swell")
     swell.value = 1.0
     push = s.modifiers.new("Push", "DISPLACE")
@@ -238,7 +238,7 @@ def test_curves_made_on_a_deformed_surface_stand_on_it_deformed_once(blender):
 def test_both_engines_render_the_curves_with_the_coats_shading(engine, blender):
     import math
     import bpy
-    from helpers import black_world, render_image
+    from devtools.scenes import black_world, render_image
     scene = bpy.context.scene
     for o in list(bpy.data.objects):
         if o.type in ("MESH", "LIGHT"):
@@ -250,18 +250,18 @@ def test_both_engines_render_the_curves_with_the_coats_shading(engine, blender):
     sun.rotation_euler = (math.radians(60), 0.0, math.radians(-30))
     s = sphere(segments=32, rings=16)
     assert bpy.ops.pelt.add_fur(preset="bear", resolution=32, shells=4, auto_shells=False, density=3000) == {"FINISHED"}
-    fur = blender.addon.fur.coat_of(s)
+    fur = blender.addon.coat.owners.coat_of(s)
     obj = convert(fur, segments=4)
     fur.hide_render = s.hide_render = True                       # the curves alone
     obj.visible_shadow = False
     scene.render.film_transparent = True
     samples = 4 if engine == "EEVEE" else 8
-    lit = render_image(scene, size=64, samples=samples, engine=engine, linear=True)
+    lit = render_image(scene, size=64, samples=samples, engine=engine, linear=True, shadows=False)
     assert np.isfinite(lit).all()
     print(f"{engine}: mean coverage of the image {lit[..., 3].mean():.3f}")
     assert lit[..., 3].mean() > 0.05                              # the strands show
     obj["pelt_sheen_strength"] = 0.0                             # the look it carries is read live
-    flat = render_image(scene, size=64, samples=samples, engine=engine, linear=True)
+    flat = render_image(scene, size=64, samples=samples, engine=engine, linear=True, shadows=False)
     covered = lit[..., 3] > 0.2
     assert lit[..., :3][covered].mean() > 1.05 * flat[..., :3][covered].mean()
 
@@ -283,7 +283,7 @@ def test_one_hair_direction_on_uv_islands_turned_apart(blender):
     uv.uv.foreach_set("vector", np.array(corners, np.float32).ravel())
     activate(plane)
     assert bpy.ops.pelt.add_fur(preset="bear", resolution=32, shells=4, auto_shells=False, density=3000, fins=False) == {"FINISHED"}
-    fur = blender.addon.fur.coat_of(plane)
+    fur = blender.addon.coat.owners.coat_of(plane)
     assert fur.pelt.lean > 0.2                                   # the bear leans: the test means something
     coat = evaluated(fur)
     pos = positions(coat)
@@ -309,11 +309,11 @@ def test_one_hair_direction_on_uv_islands_turned_apart(blender):
 
 def test_zero_density_is_refused_with_a_reason_and_changes_nothing(blender):
     import bpy
-    from helpers import datablock_names
+    from devtools.scenes import datablock_names
     s = sphere()
     activate(s)
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=4, auto_shells=False) == {"FINISHED"}
-    fur = blender.addon.fur.coat_of(s)
+    fur = blender.addon.coat.owners.coat_of(s)
     fur.pelt.density = 0.0
     before = datablock_names()
     activate(fur)
@@ -328,7 +328,7 @@ def test_strands_longer_than_the_tile_stay_whole(blender):
     bpy.ops.mesh.primitive_plane_add(size=1.0)
     plane = bpy.context.active_object
     assert bpy.ops.pelt.add_fur(preset="shaggy", resolution=16, shells=4, auto_shells=False, density=2000) == {"FINISHED"}
-    fur = blender.addon.fur.coat_of(plane)
+    fur = blender.addon.coat.owners.coat_of(plane)
     fur.pelt.height = 2.0                                       # hairs far longer than the 0.4 tile
     pts, _, strand = curves_of(convert(fur))
     params, strands = strands_of(blender, fur)

@@ -6,9 +6,9 @@ import sys
 import numpy as np
 import pytest
 
-from benchmarks import metrics
+from devtools import metrics
 from conftest import ROOT
-from helpers import RENDER_WITHOUT_PELT, bat_pack
+from devtools.scenes import RENDER_WITHOUT_PELT, bat_pack
 
 
 def run_demo(out, *extra):

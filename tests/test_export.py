@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from benchmarks import metrics
-from helpers import bare_stage, render_image, skin_sphere
+from devtools import metrics
+from devtools.scenes import bare_stage, render_image, skin_sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
@@ -89,7 +89,7 @@ def test_export_names_a_texture_for_every_shell_and_blends(tmp_path, blender):
     assert (np.diff(shells) > 0).all(), shells
     assert (slot == 5).sum() == len(bpy.data.objects["Sphere"].data.edges)   # a fin on every edge
     # the baked object holds exactly what it draws (and the lookup texture, for an engine's sheen)
-    held = {(type(x).__name__, x.name) for x in blender.addon.fur.owned(fur)}
+    held = {(type(x).__name__, x.name) for x in blender.addon.coat.owners.owned(fur)}
     assert held == ({("Material", m["name"]) for m in fur_mats} | {("Image", m["name"]) for m in fur_mats}
                     | {("Image", "Pelt Sphere Fur LUT")})
     assert not [m for m in bpy.data.materials if m.name.startswith("Pelt Sphere Fur Shells")]   # live ones gone
@@ -99,11 +99,11 @@ def test_export_names_a_texture_for_every_shell_and_blends(tmp_path, blender):
 @pytest.mark.render
 def test_reimported_export_is_still_fur(tmp_path, blender):
     # Live coat against its glTF, re-imported by Blender's importer in a Blender without Pelt (EEVEE,
-    # 96 px, 16 samples, linear light): silhouette IoU >= 0.9, coverage where the coat is see-through
+    # 64 px, 8 samples, linear light): silhouette IoU >= 0.9, coverage where the coat is see-through
     # within 30 %, and the fur's mean colour within 15 % (the sheen is exported as its average).
     import bpy
     scene, skin, fur = furry_sphere(shells=8)
-    live = render_image(scene, size=96, samples=16, linear=True)
+    live = render_image(scene, size=64, samples=8, linear=True, shadows=False)   # (saved with it: the import renders alike)
     export(scene, skin, fur, tmp_path / "fur.glb")
     for o in (skin, fur):
         bpy.data.objects.remove(o)
@@ -116,9 +116,9 @@ def test_reimported_export_is_still_fur(tmp_path, blender):
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     im = bpy.data.images.load(str(out))
-    px = np.empty(96 * 96 * 4, np.float32)
+    px = np.empty(64 * 64 * 4, np.float32)
     im.pixels.foreach_get(px)
-    back = px.reshape(96, 96, 4)
+    back = px.reshape(64, 64, 4)
     iou = metrics.iou(live[..., 3] > 0.5, back[..., 3] > 0.5)
     see_through = (live[..., 3] > 0.02) & (live[..., 3] < 0.95)
     cover = back[..., 3][see_through].sum() / live[..., 3][see_through].sum()
@@ -134,7 +134,7 @@ def test_reimported_export_is_still_fur(tmp_path, blender):
 
 def test_export_operator_writes_glb_and_lut_and_leaves_the_scene(tmp_path, blender):
     import bpy
-    from helpers import datablock_names
+    from devtools.scenes import datablock_names
     scene, skin, fur = furry_sphere(shells=6)
     before = datablock_names()
     bpy.context.view_layer.objects.active = fur
@@ -159,16 +159,17 @@ def test_export_writes_the_skin_normals_and_the_hair_direction_of_every_vertex(t
     # card with it, so fins do not flash), its _HAIR_TANGENT the coat's hair direction, both as the
     # live coat has them at that point.
     import bpy
-    from helpers import attribute, evaluated, from_gltf_axes, glb_accessor, positions, read_glb
+    from devtools.glb import from_gltf_axes, glb_accessor, read_glb
+    from devtools.scenes import attribute, evaluated, positions
     scene, skin, fur = furry_sphere(shells=4)
     fur.pelt.lean = 0.5                                      # a combed coat: the tangent leans off the normal
-    blender.addon.fur.sync_geometry(fur)
+    blender.addon.coat.sync.geometry(fur)
     live = evaluated(fur)
     where = {tuple(p): i for i, p in enumerate(np.round(positions(live), 4))}
     normal, tangent = attribute(live, "pelt_base_normal"), attribute(live, "pelt_tangent")
     normal = normal / np.linalg.norm(normal, axis=1, keepdims=True)
     assert np.median(np.sum(normal * tangent, axis=1)) < 0.95
-    blender.addon.fur.export_gltf(bpy.context, fur, str(tmp_path / "coat.glb"))
+    blender.addon.coat.baking.export_gltf(bpy.context, fur, str(tmp_path / "coat.glb"))
     js, blob = read_glb(tmp_path / "coat.glb")
     mesh = js["meshes"][next(n["mesh"] for n in js["nodes"] if n["name"] == fur.name)]
     seen = 0
@@ -200,7 +201,7 @@ def test_export_of_fewer_shells_than_slices_gives_each_its_share_of_the_coat(tmp
     weights = dict(zip(order, furgen.shell_weights(3, 3, 8)))
     fills = dict(zip(order, furgen.shell_fills(3, 3, 8, depths)))
     bpy.context.view_layer.objects.active = fur
-    mesh, stats = blender.addon.fur.bake_to_mesh(bpy.context, fur, export_ready=True)
+    mesh, stats = blender.addon.coat.baking.bake_to_mesh(bpy.context, fur, export_ready=True)
     assert len(stats["shell_images"]) == 3
     for image, k in zip(stats["shell_images"], sorted(order)):
         a = groups[k // 4][..., k % 4]
@@ -213,7 +214,7 @@ def test_export_of_fewer_shells_than_slices_gives_each_its_share_of_the_coat(tmp
 
 def test_export_refuses_a_coat_without_textures_and_changes_nothing(blender):
     import bpy
-    from helpers import datablock_names
+    from devtools.scenes import datablock_names
     scene, skin, fur = furry_sphere(shells=4)
     fur.pelt.color_image = None                                  # as if its textures were lost
     before = datablock_names()

@@ -30,7 +30,7 @@ def test_zip_holds_only_what_blender_needs(pelt_zip):
     assert "blender_manifest.toml" in names and "__init__.py" in names and "furgen/presets.json" in names
     for name in names:
         top = name.split("/")[0]
-        assert top in ("blender_manifest.toml", "__init__.py", "compat.py", "addon", "furgen", "shaders"), name
+        assert top in ("blender_manifest.toml", "__init__.py", "attributes.py", "compat.py", "settings.py", "addon", "furgen", "shaders"), name
         assert "__pycache__" not in name and not name.endswith((".pyc", ".blend1", ".zip"))
 
 

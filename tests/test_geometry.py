@@ -6,19 +6,19 @@ import math
 import numpy as np
 import pytest
 
-from helpers import RENDER_WITHOUT_PELT, RenderCounts, activate, attribute, black_world, datablock_names, evaluated, mesh_object, one_bone_rig, positions, scaled_shape_key, sphere
+from devtools.scenes import RENDER_WITHOUT_PELT, RenderCounts, activate, attribute, black_world, datablock_names, evaluated, mesh_object, one_bone_rig, positions, scaled_shape_key, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
 A = None  # attribute names, bound per test from the installed extension
-F = None  # the installed extension's fur module
+O = SH = PA = None  # the installed extension's coat modules (owners, shot, params)
 
 
 @pytest.fixture(autouse=True)
 def names(blender):
-    global A, F
-    A = blender.shaders.attributes
-    F = blender.addon.fur
+    global A, O, SH, PA
+    A = blender.attributes
+    O, SH, PA = blender.addon.coat.owners, blender.addon.coat.shot, blender.addon.coat.params
     return A
 
 
@@ -39,7 +39,7 @@ def add_fur(obj, **kw):
 
 
 def coat(obj):
-    return F.coat_of(obj)
+    return O.coat_of(obj)
 
 
 def surface_frame(obj):
@@ -519,8 +519,8 @@ def _edit(what, scene, s, cam):
         scene.collection.objects.link(other)
         aim_camera(other, 4.0)
         bpy.context.view_layer.update()
-        F.scan_shot(scene)
-        assert not F.shot_is_stale(scene, F.coats(scene)[0])
+        SH.scan_shot(scene)
+        assert not SH.shot_is_stale(scene, O.coats(scene)[0])
         scene.camera = other
     bpy.context.view_layer.update()
 
@@ -533,12 +533,12 @@ def test_each_edit_that_changes_the_shots_need_makes_it_stale_alone(what):
     import bpy
     scene, s, cam, fur = _still_shot()
     first = fur.pelt.stable_shells
-    assert not F.shot_is_stale(scene, fur) and first < 32
+    assert not SH.shot_is_stale(scene, fur) and first < 32
     _edit(what, scene, s, cam)
-    assert F.shot_is_stale(scene, fur), what
+    assert SH.shot_is_stale(scene, fur), what
     with RenderCounts(fur.name) as rc:
         rendered = rc.render(scene, 1)[fur.name]
-    assert fur.pelt.stable_shells > first and not F.shot_is_stale(scene, fur), (what, first, fur.pelt.stable_shells)
+    assert fur.pelt.stable_shells > first and not SH.shot_is_stale(scene, fur), (what, first, fur.pelt.stable_shells)
     expected = max(_adaptive_counts(scene, fur, range(scene.frame_start, scene.frame_end + 1)))
     assert fur.pelt.stable_shells == expected
     V = len(evaluated(s).vertices)
@@ -556,17 +556,17 @@ def test_an_edit_elsewhere_leaves_the_shot_as_it_was():
     cube.data.update()
     bpy.data.objects["Light"].location.z += 1.0
     bpy.context.view_layer.update()
-    assert not F.shot_is_stale(scene, fur)
+    assert not SH.shot_is_stale(scene, fur)
     cube.animation_data_clear()       # a full update: it lists every object, the surface too, for shading only
     bpy.context.view_layer.update()
-    assert not F.shot_is_stale(scene, fur)
+    assert not SH.shot_is_stale(scene, fur)
 
 
 def test_a_height_change_measures_the_shot_again_at_once():
     scene, s, cam, fur = _still_shot()
     first = fur.pelt.stable_shells
     fur.pelt.height = 2.5 * fur.pelt.height          # taller fur: more pixels, more shells
-    assert not F.shot_is_stale(scene, fur)
+    assert not SH.shot_is_stale(scene, fur)
     assert fur.pelt.stable_shells > first
     assert fur.pelt.stable_shells == max(_adaptive_counts(scene, fur, range(1, 11)))
 
@@ -734,7 +734,7 @@ def test_resizing_a_coat_leaves_no_stale_images(sizes):
     assert bpy.ops.pelt.bake_textures() == {"FINISHED"}
     groups = -(-sizes[1] // 4)
     assert len(fur.pelt.shell_images) == groups and len(fur.pelt.shell_materials) == groups
-    owned = set(F.owned(fur))
+    owned = set(O.owned(fur))
     assert len([im for im in bpy.data.images if im.name.startswith("Pelt")]) == groups + 3   # + fin, colour, LUT
     assert all(im in owned for im in bpy.data.images if im.name.startswith("Pelt"))
     assert all(m in owned for m in bpy.data.materials if m.name.startswith("Pelt"))
@@ -747,29 +747,29 @@ def test_identical_coats_share_and_part_when_one_changes():
     for obj in (a, b):
         add_fur(obj, shells=4, auto_shells=False)
     fa, fb = coat(a), coat(b)
-    assert F.materials_of(fb) == F.materials_of(fa) and fb.pelt.wrapper == fa.pelt.wrapper
+    assert O.materials_of(fb) == O.materials_of(fa) and fb.pelt.wrapper == fa.pelt.wrapper
     assert len(pelt_datablocks()["images"]) == 4                       # one set for both
     # a colour change stays on that coat (its materials read the look from the object): all else shared
     before = datablock_names()
     fb.pelt.root_color = (1.0, 0.0, 0.0)
-    assert F.materials_of(fb) == F.materials_of(fa) and datablock_names() == before
+    assert O.materials_of(fb) == O.materials_of(fa) and datablock_names() == before
     assert tuple(fb["pelt_root_color"]) == (1.0, 0.0, 0.0) and tuple(fa["pelt_root_color"]) != (1.0, 0.0, 0.0)
     # shininess: its own lookup texture and lights, still the same slices
     fb.pelt.shininess = 300.0
-    assert fb.pelt.lut != fa.pelt.lut and fb.pelt.lights != fa.pelt.lights and F.textures_of(fb) == F.textures_of(fa)
-    assert all(m.node_tree.nodes["Pelt Lights"].node_tree == fb.pelt.lights for m in F.materials_of(fb))
+    assert fb.pelt.lut != fa.pelt.lut and fb.pelt.lights != fa.pelt.lights and O.textures_of(fb) == O.textures_of(fa)
+    assert all(m.node_tree.nodes["Pelt Lights"].node_tree == fb.pelt.lights for m in O.materials_of(fb))
     # a third identical coat shares with the first; re-running Add Fur on it makes nothing new
     add_fur(c, shells=4, auto_shells=False)
     fc = coat(c)
-    assert F.materials_of(fc) == F.materials_of(fa)
+    assert O.materials_of(fc) == O.materials_of(fa)
     before = datablock_names()
     add_fur(c, shells=4, auto_shells=False)
-    assert F.materials_of(coat(c)) == F.materials_of(fa) and datablock_names() == before
+    assert O.materials_of(coat(c)) == O.materials_of(fa) and datablock_names() == before
     # removing the coat the datablocks are named after hands them to the coat still using them
     activate(fa)
     bpy.ops.pelt.remove_fur()
-    assert all(x.name for x in F.owned(fc)) and len(evaluated(fc).vertices) > 0
-    assert all(m is not None and m.original in F.materials_of(fc) for m in evaluated(fc).materials)
+    assert all(x.name for x in O.owned(fc)) and len(evaluated(fc).vertices) > 0
+    assert all(m is not None and m.original in O.materials_of(fc) for m in evaluated(fc).materials)
     assert not any(n.startswith("Pelt A Fur") for names in pelt_datablocks().values() for n in names)
     for obj in (fb, fc):
         activate(obj)
@@ -786,11 +786,11 @@ def test_sharing_never_depends_on_names(names, blender):
     for obj in (first, second):
         add_fur(obj, shells=4, auto_shells=False)
     f1, f2 = coat(first), coat(second)
-    assert F.materials_of(f1) == F.materials_of(f2)
+    assert O.materials_of(f1) == O.materials_of(f2)
     f1.name = "Renamed"                 # names are for people
     f2.pelt.shininess = 250.0           # its own lookup texture, lights and materials now
-    assert f2.pelt.lut != f1.pelt.lut and not set(F.materials_of(f2)) & set(F.materials_of(f1))
-    assert all(m.node_tree.nodes["Pelt Lights"].node_tree == f2.pelt.lights for m in F.materials_of(f2))
+    assert f2.pelt.lut != f1.pelt.lut and not set(O.materials_of(f2)) & set(O.materials_of(f1))
+    assert all(m.node_tree.nodes["Pelt Lights"].node_tree == f2.pelt.lights for m in O.materials_of(f2))
     activate(f1)
     assert bpy.ops.pelt.remove_fur() == {"FINISHED"}
     f2.pelt.shininess = 40.0            # live edits still reach the survivor's lookup texture
@@ -798,7 +798,7 @@ def test_sharing_never_depends_on_names(names, blender):
     f2.pelt.lut.pixels.foreach_get(lut)
     expected = blender.furgen.anisotropic_lut(size=f2.pelt.lut.size[0], shininess=40.0)
     np.testing.assert_allclose(lut.reshape(expected.shape), expected, atol=1e-6)
-    assert len(evaluated(f2).vertices) > 0 and all(x is not None for x in F.owned(f2))
+    assert len(evaluated(f2).vertices) > 0 and all(x is not None for x in O.owned(f2))
     activate(f2)
     bpy.ops.pelt.bake_to_mesh()
     assert len(f2.data.materials) == 2 and all(m.users for m in f2.data.materials)
@@ -836,7 +836,7 @@ def test_coat_renders_the_same_without_pelt_installed(tmp_path):
     import subprocess
     import sys
     import bpy
-    from helpers import render_image
+    from devtools.scenes import render_image
     scene = bpy.context.scene
     for o in list(bpy.data.objects):
         if o.type == "MESH":
@@ -848,9 +848,9 @@ def test_coat_renders_the_same_without_pelt_installed(tmp_path):
     fur = coat(s)
     scene.render.film_transparent = True
     fur.hide_render = True
-    bare = render_image(scene, size=48, samples=2)
+    bare = render_image(scene, size=48, samples=2, shadows=False)
     fur.hide_render = False
-    image = render_image(scene, size=48, samples=2)
+    image = render_image(scene, size=48, samples=2, shadows=False)
     # the fur plainly shows: a fringe of at least 40 pixels' worth of coverage beyond the bare sphere
     outside = bare[..., 3] < 0.5
     assert (image[..., 3] - bare[..., 3])[outside].sum() > 40
@@ -879,7 +879,7 @@ def test_choosing_a_preset_changes_the_coat(blender):
     assert json.loads(fur.pelt.params_json) == shaggy.to_json()
     assert fur.pelt.height == pytest.approx(shaggy.max_height) != pytest.approx(height)
     assert fur.pelt.slices == shaggy.shells and fur.pelt.resolution == str(shaggy.resolution)
-    assert fur.pelt.texture_key != key and fur.pelt.texture_key == F.texture_key(fur)
+    assert fur.pelt.texture_key != key and fur.pelt.texture_key == PA.texture_key(fur)
     new = np.array(fur.pelt.color_image.pixels[:])
     assert new.shape != colour.shape or not np.array_equal(new, colour)   # the textures were baked again
     assert not any(".00" in n for names in datablock_names().values() for n in names)

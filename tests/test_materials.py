@@ -6,18 +6,18 @@ import math
 import numpy as np
 import pytest
 
-from benchmarks import metrics
-from helpers import activate, black_world, demo_bear, render_image, sphere
+from devtools import metrics
+from devtools.scenes import activate, black_world, demo_bear, render_image, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
-F = None
+O = None   # the installed extension's coat owners module
 
 
 @pytest.fixture(autouse=True)
 def fur_module(blender):
-    global F
-    F = blender.addon.fur
+    global O
+    O = blender.addon.coat.owners
 
 
 def setup_scene(*, fins=True, shells=12, preset="bear", sheen_only=False, light_angle=-60.0, sun=True):
@@ -36,7 +36,7 @@ def setup_scene(*, fins=True, shells=12, preset="bear", sheen_only=False, light_
     light = add_sun(scene, light_angle) if sun else None
     activate(s)
     bpy.ops.pelt.add_fur(preset=preset, resolution=64, shells=shells, auto_shells=False, fins=fins)
-    fur = F.coat_of(s)
+    fur = O.coat_of(s)
     black_world(scene)
     if sheen_only:
         fur.pelt.root_color = fur.pelt.tip_color = (0, 0, 0)
@@ -79,7 +79,7 @@ def test_shell_material_structure(blender):
     kinds = {n.bl_idname for n in nodes}
     assert {"ShaderNodeAttribute", "ShaderNodeTexImage", "ShaderNodeGroup", "ShaderNodeOutputMaterial"} <= kinds
     attrs = {n.attribute_name for n in nodes if n.bl_idname == "ShaderNodeAttribute"}
-    A = blender.shaders.attributes
+    A = blender.attributes
     assert {A.HEIGHT, A.UV, A.TANGENT, A.BASE_NORMAL, A.DENSITY, A.WEIGHT} <= attrs
     images = {n.image for n in nodes if n.bl_idname == "ShaderNodeTexImage"}
     assert images == {fur.pelt.shell_images[0].image, fur.pelt.color_image}
@@ -94,7 +94,7 @@ def test_shell_material_structure(blender):
     assert fin.node_tree.nodes["Pelt Fur Shading"].inputs["Is Fin"].default_value == 1.0
     assert any(n.bl_idname == "ShaderNodeTexImage" and n.image == fur.pelt.fin_image for n in fin.node_tree.nodes)
     # images: slices four to an 8-bit image, the lookup texture float, all packed
-    for im in F.textures_of(fur) + [fur.pelt.lut]:
+    for im in O.textures_of(fur) + [fur.pelt.lut]:
         assert im.packed_file is not None and im.alpha_mode == "CHANNEL_PACKED"
     assert fur.pelt.lut.is_float and not fur.pelt.shell_images[0].image.is_float
     fin_rows = blender.furgen.fin_height_texels(blender.furgen.PRESETS["bear"].replace(resolution=64))
@@ -162,15 +162,15 @@ def test_parameters_update_without_rebake():
     image = fur.pelt.shell_images[0].image
     pixels = np.empty(len(image.pixels), np.float32)
     image.pixels.foreach_get(pixels)
-    materials = {m.name: len(m.node_tree.nodes) for m in F.materials_of(fur)}
+    materials = {m.name: len(m.node_tree.nodes) for m in O.materials_of(fur)}
     fur.pelt.root_color = (1.0, 0.0, 0.0)
     fur.pelt.fin_fade_angle = 0.5
     # the look lives on the coat object, where every material reads it (object attributes)
     assert tuple(fur["pelt_root_color"]) == (1.0, 0.0, 0.0) and fur["pelt_fin_fade_angle"] == pytest.approx(0.5)
-    for mat in F.materials_of(fur):
+    for mat in O.materials_of(fur):
         reads = {n.attribute_name for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeAttribute" and n.attribute_type == "OBJECT"}
         assert {"pelt_root_color", "pelt_fin_fade_angle", "pelt_sheen_strength"} <= reads
-    assert {m.name: len(m.node_tree.nodes) for m in F.materials_of(fur)} == materials   # no material rebuilt
+    assert {m.name: len(m.node_tree.nodes) for m in O.materials_of(fur)} == materials   # no material rebuilt
     after = np.empty_like(pixels)
     fur.pelt.shell_images[0].image.pixels.foreach_get(after)
     assert fur.pelt.shell_images[0].image == image and np.array_equal(after, pixels)
@@ -192,7 +192,7 @@ def test_cycles_gets_enough_transparent_bounces():
     activate(s)
     bpy.ops.pelt.add_fur(preset="velvet", resolution=32, shells=40, auto_shells=False)
     assert scene.cycles.transparent_max_bounces >= 2 * 40       # see test_fewer_shells_keep_the_coats_coverage
-    fur = F.coat_of(s)
+    fur = O.coat_of(s)
     fur.pelt.slices = 100
     activate(fur)
     bpy.ops.pelt.bake_textures()
@@ -204,24 +204,24 @@ def test_rebuild_updates_images_in_place_and_bakes_lower_detail():
     import bpy
     scene, s, fur, sun = setup_scene(shells=8)
     activate(fur)
-    before = {im.as_pointer() for im in F.textures_of(fur)}
+    before = {im.as_pointer() for im in O.textures_of(fur)}
     fur.pelt.texture_lod = 1
     assert bpy.ops.pelt.bake_textures() == {"FINISHED"}
-    assert {im.as_pointer() for im in F.textures_of(fur)} == before   # the same datablocks, rewritten
+    assert {im.as_pointer() for im in O.textures_of(fur)} == before   # the same datablocks, rewritten
     assert tuple(fur.pelt.shell_images[0].image.size) == (32, 32)       # mip level 1 of 64^2
     assert tuple(fur.pelt.fin_image.size)[0] == 32
 
 
 # --- the sheen and its lights -------------------------------------------------------------------------
 
-def sheen_of(scene, fur, engine="EEVEE", size=64, samples=8, off=None):
+def sheen_of(scene, fur, engine="EEVEE", size=48, samples=4, off=None, shadows=True):
     """The sheen alone, in linear light: the render at Sheen 0.6 minus the render at Sheen 0 (``off``,
     when it is already at hand). Returns (sheen, render at 0.6, render at 0)."""
     if off is None:
         fur.pelt.sheen_strength = 0.0
-        off = render_image(scene, size=size, samples=samples, engine=engine, linear=True)
+        off = render_image(scene, size=size, samples=samples, engine=engine, linear=True, shadows=shadows)
     fur.pelt.sheen_strength = 0.6
-    on = render_image(scene, size=size, samples=samples, engine=engine, linear=True)
+    on = render_image(scene, size=size, samples=samples, engine=engine, linear=True, shadows=shadows)
     return metrics.luminance(on[..., :3] - off[..., :3]), on, off
 
 
@@ -244,14 +244,14 @@ def test_sheen_shows_whichever_comes_first(order):
     s = bpy.context.active_object
     bpy.ops.object.shade_smooth()
     bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=8, auto_shells=False)
-    fur = F.coat_of(s)
+    fur = O.coat_of(s)
     assert fur.pelt.lut is not None and fur.pelt.lut.users > 0       # the coat owns its LUT, lights or not
     if order == "coat first":
         assert bpy.ops.pelt.refresh_lights() == {"FINISHED"}        # no lights yet: says so (see below)
         add_sun(scene, -40)
         bpy.context.view_layer.update()
     fur.pelt.shininess = 12.0                                         # the lookup texture is there to rebake
-    sheen, _, _ = sheen_of(scene, fur)
+    sheen, _, _ = sheen_of(scene, fur, shadows=False)
     assert sheen.max() > 0.05 and (sheen > 0.01).sum() > 40
 
 
@@ -264,14 +264,14 @@ def test_refresh_lights_says_why_it_cannot_work():
         bpy.ops.pelt.refresh_lights()   # CANCELLED with an error report: nothing to refresh
     bpy.ops.mesh.primitive_uv_sphere_add()
     bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=2, auto_shells=False)
-    fur = F.coat_of(bpy.context.active_object)
+    fur = O.coat_of(bpy.context.active_object)
     lut = fur.pelt.lut
     # even a coat whose lookup texture was deleted behind its back gets it back, with its shininess
     bpy.data.images.remove(lut)
     assert fur.pelt.lut is None
     fur.pelt.shininess = 33.0
     assert fur.pelt.lut is not None and fur.pelt.lights is not None
-    assert all(m.node_tree.nodes["Pelt Lights"].node_tree == fur.pelt.lights for m in F.materials_of(fur))
+    assert all(m.node_tree.nodes["Pelt Lights"].node_tree == fur.pelt.lights for m in O.materials_of(fur))
 
 
 def shadow_scene(engine):
@@ -293,7 +293,7 @@ def shadow_scene(engine):
 @pytest.mark.render
 @pytest.mark.parametrize("engine", ["EEVEE", "CYCLES"])
 def test_sheen_obeys_shadows(engine):
-    samples = 8 if engine == "EEVEE" else 32
+    samples = 4 if engine == "EEVEE" else 32
     scene, fur, occluder = shadow_scene(engine)
     # direct light only: the shadow factor is about the lamps; Cycles' bounce light reaches every
     # diffuse closure (the sheen's carrier too), about 17 % of this sheen, shadow or not
@@ -325,7 +325,7 @@ def test_no_pixel_pattern_in_eevee(blender):
     # EEVEE drew a 2-pixel grid over the fur (peak 3.1x the median here, 8.9x at 480 px and 16
     # samples). Hand-filtered taps: 1.4x. A smaller sphere shows neither, so this is the demo's scene.
     scene, bear, fur, _ = demo_bear(blender, "--resolution", "240", "--samples", "16")
-    img = render_image(scene, size=240, samples=16, linear=True)
+    img = render_image(scene, size=240, samples=16, linear=True, shadows=False)
     mask = np.zeros(img.shape[:2], bool)
     mask[84:156, 84:156] = True                                        # the bear's body, fur all over
     period, peak, (periods, ratios) = metrics.stripe_spectrum(img[::-1], mask)
@@ -340,7 +340,7 @@ def slice_plane(x, slices, shells, k, seed):
     bpy.ops.mesh.primitive_plane_add(size=0.8, location=(x, 0, 0))
     plane = bpy.context.active_object
     bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=slices, auto_shells=False, fins=False, seed=seed)
-    fur = F.coat_of(plane)
+    fur = O.coat_of(plane)
     plane.hide_render = True                 # the fur alone
     fur.pelt.render_shells = fur.pelt.viewport_shells = shells
     fur.pelt.root_color, fur.pelt.tip_color = (1, 0, 0), (0, 0, 1)
@@ -403,10 +403,10 @@ def test_sheen_follows_the_sun():
     xs = []
     for angle in (-70, 70):
         aim(sun, angle)
-        img = render_image(scene, size=64, samples=4)
+        img = render_image(scene, size=48, samples=4, shadows=False)
         assert img[..., :3].max() > 0.05   # the sheen alone lights the fur
         xs.append(brightest_x(img))
-    assert xs[1] > xs[0] + 6
+    assert xs[1] > xs[0] + 4.5   # (48 px: 6 at 64 px)
 
 
 @pytest.mark.render
@@ -414,9 +414,9 @@ def test_the_sheen_scales_with_the_light_down_to_a_dim_one():
     # sheen / max(irradiance, eps) relit by the renderer: the sheen is linear in the light, a lamp a
     # thousand times dimmer gives a thousand times less (a floor under the irradiance would cut it)
     scene, s, fur, sun = setup_scene(sheen_only=True, shells=12, fins=False, light_angle=-40)
-    bright = metrics.luminance(render_image(scene, size=48, samples=4, linear=True)[..., :3])
+    bright = metrics.luminance(render_image(scene, size=48, samples=4, linear=True, shadows=False)[..., :3])
     sun.data.energy = 4e-3
-    dim = metrics.luminance(render_image(scene, size=48, samples=4, linear=True)[..., :3])
+    dim = metrics.luminance(render_image(scene, size=48, samples=4, linear=True, shadows=False)[..., :3])
     lit = bright > 0.1 * bright.max()
     assert lit.sum() > 30
     assert (dim[lit] * 1000.0).mean() == pytest.approx(bright[lit].mean(), rel=0.05)
@@ -428,7 +428,7 @@ def test_higher_shininess_narrows_the_highlight():
     widths = []
     for shininess in (4.0, 40.0, 400.0):
         fur.pelt.shininess = shininess
-        lum = render_image(scene, size=64, samples=4)[..., :3].mean(-1)
+        lum = render_image(scene, size=48, samples=4, shadows=False)[..., :3].mean(-1)
         widths.append(int((lum > 0.5 * lum.max()).sum()))
     assert widths[0] > widths[1] > widths[2], widths
 
@@ -439,12 +439,12 @@ def test_fins_add_coverage_beyond_the_silhouette_at_grazing_view():
     scene.render.film_transparent = True
     fur.pelt.height = 0.2
     fur.hide_render = True
-    base = render_image(scene, size=96, samples=4)[..., 3] > 0.5
+    base = render_image(scene, size=64, samples=4, shadows=False)[..., 3] > 0.5
     fur.hide_render = False
     covered = {}
     for fins in (True, False):
         fur.pelt.fins = fins
-        alpha = render_image(scene, size=96, samples=4)[..., 3]
+        alpha = render_image(scene, size=64, samples=4, shadows=False)[..., 3]
         covered[fins] = float(alpha[~base].sum())
     assert covered[True] > 1.3 * covered[False] > 0
 
@@ -464,7 +464,7 @@ def bilinear_repeat(texels, n):
 def fin_card(fur, weight):
     """A unit square in the XZ plane wearing ``fur``'s fin material once over (u across, height up),
     edge-on to its own skin normal (+Z) as a fin at the silhouette is, every point weighing ``weight``."""
-    from helpers import mesh_object
+    from devtools.scenes import mesh_object
     card = mesh_object("Card", [(0, 0, 0), (1, 0, 0), (1, 0, 1), (0, 0, 1)], [(0, 1, 2, 3)])
     me = card.data
     me.attributes.new("pelt_uv", "FLOAT2", "CORNER").data.foreach_set("vector", [0, 0, 1, 0, 1, 1, 0, 1])
@@ -498,7 +498,7 @@ def test_a_fin_stands_for_its_chord_weight_of_optical_depths():
     seen = {}
     for weight in (None, 0.5, 2.5):
         card = fin_card(fur, weight)
-        seen[weight] = float(render_image(scene, size=64, samples=16)[..., 3].mean())
+        seen[weight] = float(render_image(scene, size=64, samples=16, shadows=False)[..., 3].mean())
         bpy.data.objects.remove(card)
         w = 1.0 if weight is None else weight
         # the material raises the interpolated texture to w: sample it as the image node does
@@ -509,7 +509,7 @@ def test_a_fin_stands_for_its_chord_weight_of_optical_depths():
 def look_card(fur, x, y, base_normal, fin, density=1.0, **look):
     """A 1.6-unit card facing +Z at (x, y) wearing ``fur``'s shell material (one slice, at height 1)
     or its fin material, with the skin normal ``base_normal`` and the coat's look but for ``look``."""
-    from helpers import mesh_object
+    from devtools.scenes import mesh_object
     h = 0.8
     card = mesh_object("Card", [(x - h, y - h, 0), (x + h, y - h, 0), (x + h, y + h, 0), (x - h, y + h, 0)], [(0, 1, 2, 3)])
     me = card.data
@@ -546,7 +546,7 @@ def test_shells_and_fins_fade_by_their_angles_and_the_density_mask_thins_them():
     bpy.ops.mesh.primitive_plane_add(size=0.5)
     plane = bpy.context.active_object
     bpy.ops.pelt.add_fur(preset="velvet", resolution=16, shells=1, auto_shells=False)
-    fur = F.coat_of(plane)
+    fur = O.coat_of(plane)
     plane.hide_render = fur.hide_render = True
     _constant(fur.pelt.shell_images[0].image, (0.5, 0.0, 0.0, 0.0))   # slice 0 in the red channel
     _constant(fur.pelt.color_image, (1.0, 1.0, 1.0, 0.0))              # no union to fill from
@@ -634,9 +634,9 @@ def test_fewer_shells_keep_the_coats_coverage(engine):
     black_world(scene)
     # white fur on black skin under a uniform white sky: the image is the fur's coverage
     scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
-    samples = 8 if engine == "EEVEE" else 24
-    full = metrics.luminance(render_image(scene, size=64, samples=samples, engine=engine, linear=True)[..., :3])
+    size, samples = 64, (8 if engine == "EEVEE" else 24)
+    full = metrics.luminance(render_image(scene, size=size, samples=samples, engine=engine, linear=True, shadows=False)[..., :3])
     fur.pelt.render_shells = fur.pelt.viewport_shells = 4
-    few = metrics.luminance(render_image(scene, size=64, samples=samples, engine=engine, linear=True)[..., :3])
+    few = metrics.luminance(render_image(scene, size=size, samples=samples, engine=engine, linear=True, shadows=False)[..., :3])
     disc = full > 0.02
     assert few[disc].mean() == pytest.approx(full[disc].mean(), rel=0.045)

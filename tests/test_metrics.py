@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from benchmarks import metrics
+from devtools import metrics
 
 
 def test_ssim_of_an_image_with_itself_is_one():

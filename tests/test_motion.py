@@ -9,18 +9,18 @@ import sys
 import numpy as np
 import pytest
 
-from helpers import RENDER_WITHOUT_PELT, activate, bat_pack, attribute, evaluated, positions, render_image, sphere
+from devtools.scenes import RENDER_WITHOUT_PELT, activate, bat_pack, attribute, evaluated, positions, render_image, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
-F = A = MO = None
+O = A = MO = None
 HEIGHT = 0.2
 
 
 @pytest.fixture(autouse=True)
 def modules(blender):
-    global F, A, MO
-    F, A, MO = blender.addon.fur, blender.shaders.attributes, blender.addon.motion
+    global O, A, MO
+    O, A, MO = blender.addon.coat.owners, blender.attributes, blender.addon.geometry.motion
 
 
 def furry(name="Mover", **motion):
@@ -29,7 +29,7 @@ def furry(name="Mover", **motion):
     s = sphere(12, 6, name=name)
     activate(s)
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=32, shells=4, auto_shells=False) == {"FINISHED"}
-    fur = F.coat_of(s)
+    fur = O.coat_of(s)
     fur.pelt.height = HEIGHT
     for key, value in motion.items():
         setattr(fur.pelt, f"motion_{key}", value)
@@ -48,7 +48,7 @@ def still_twin(s):
             twin.animation_data.action_slot = s.animation_data.action_slot
     activate(twin)
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=32, shells=4, auto_shells=False) == {"FINISHED"}
-    coat = F.coat_of(twin)
+    coat = O.coat_of(twin)
     coat.pelt.height = HEIGHT
     return twin, coat
 
@@ -320,7 +320,7 @@ def test_the_coat_removed_and_added_again_mid_animation_starts_clean():
     assert not [g for g in bpy.data.node_groups if MO.TAG in g]
     activate(s)
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=32, shells=4, auto_shells=False) == {"FINISHED"}
-    fur = F.coat_of(s)
+    fur = O.coat_of(s)
     fur.pelt.height = HEIGHT
     fur.pelt.motion_inertia = 1.0
     twin, still = still_twin(s)
@@ -358,7 +358,7 @@ def test_a_baked_frame_renders_alone_without_pelt_as_it_played(tmp_path):
     assert bpy.ops.pelt.bake_motion() == {"FINISHED"} and fur.pelt.motion_baked
     scene.frame_set(10)
     played = positions(evaluated(fur)).copy()
-    here = render_image(scene, size=48, samples=1)
+    here = render_image(scene, size=48, samples=1, shadows=False)   # (saved with it: the farm renders alike)
     scene.render.image_settings.file_format = "PNG"
     bpy.ops.wm.save_mainfile()
     # packed as a farm ships it (Blender Asset Tracer), the studio's folder gone: the bake travels inside

@@ -1,4 +1,5 @@
-"""Every command the README shows runs, as written, in a fresh process, on this test run's Blender line.
+"""Every command the README and docs/ show runs, as written, in a fresh process, on this test run's
+Blender line.
 
 Allowed substitutions: a smaller resolution, fewer samples and frames, a smaller selection of tests
 (``TESTS=``), and a temporary output folder (``out/`` becomes one). The 4.5 line uses the README's
@@ -30,13 +31,24 @@ def readme():
     return (ROOT / "README.md").read_text(encoding="utf-8")
 
 
+def documents():
+    """The README and every page of docs/."""
+    return [readme()] + [p.read_text(encoding="utf-8") for p in sorted((ROOT / "docs").glob("*.md"))]
+
+
 def sh_commands():
-    blocks = re.findall(r"```sh\n(.*?)```", readme(), flags=re.S)
-    return [ln.strip() for b in blocks for ln in b.splitlines() if ln.strip() and not ln.strip().startswith("#")]
+    blocks = [b for text in documents() for b in re.findall(r"```sh\n(.*?)```", text, flags=re.S)]
+    return list(dict.fromkeys(ln.strip() for b in blocks for ln in b.splitlines() if ln.strip() and not ln.strip().startswith("#")))
 
 
 def python_example():
     return re.search(r"```python\n(.*?)```", readme(), flags=re.S).group(1)
+
+
+def the_two_commands():
+    section = readme().split("## The two commands", 1)[1].split("\n## ", 1)[0]
+    block = re.search(r"```sh\n(.*?)```", section, flags=re.S).group(1)
+    return [ln.strip() for ln in block.splitlines() if ln.strip()]
 
 
 def on_this_line(cmd):
@@ -135,13 +147,28 @@ def run_make_test(cmd, tmp):
     # the command as written, with a smaller selection of tests (TESTS=, as DEMO_ARGS= narrows the
     # demo): it sets up every Blender line it names and runs pytest on each, and CI runs it as it is
     selection = "tests/test_metrics.py"
-    r = run(f"{cmd} TESTS={selection}", tmp, timeout=1800)
+    r = run(f"{cmd} TESTS={selection}", tmp, timeout=1800, env={"TEST_LOGS": str(tmp / "logs")})   # not the outer run's logs
     lines = re.findall(r"== Blender (\S+) ==", r.stdout)
     expected = {"make test": ["5.0", "4.5"], "make test-5.0": ["5.0"], "make test-4.5": ["4.5"]}[cmd.replace(" LINE=4.5", "")]
     assert sorted(lines) == sorted(expected), r.stdout
     assert len(re.findall(r"\d+ passed", r.stdout)) == len(expected), r.stdout
+    assert all(f"Blender {line}: passed" in r.stdout for line in expected), r.stdout
     ci = (ROOT / ".ci" / "run").read_text()
     assert re.search(r"^make test$", ci, flags=re.M), ci
+
+
+def run_make_probes(cmd, tmp):
+    # the command as written, narrowed to one probe of FurGen's own (a scratch copy and one numpy test)
+    r = run(f'{cmd} PROBES="hair half a texel off"', tmp, timeout=900)
+    assert "probes: 1 of 1 caught" in r.stdout, r.stdout
+
+
+def run_benchmark(cmd, tmp):
+    r = run(cmd.replace(".venv/", f"{venv().name}/"), tmp, timeout=900)
+    name = re.search(r"-m benchmarks\.(\w+)", cmd).group(1)
+    written = tmp / "bench" / f"{name}.md"
+    assert written.exists(), r.stdout + r.stderr
+    assert written.read_text().startswith("Measured by `.venv/bin/python -m benchmarks."), written.read_text()[:200]
 
 
 RUNNERS = [   # (pattern, runner): every README command must match one
@@ -153,6 +180,8 @@ RUNNERS = [   # (pattern, runner): every README command must match one
     (r"(BLENDER_USER_RESOURCES=out/blender-user \.venv(-4\.5)?/bin/python|blender -b --python) my_fur_script\.py$", run_my_fur_script),
     (r"\.venv(-4\.5)?/bin/python -m furgen --preset bear --out out/fur$", run_furgen),
     (r"(blender -b --python scripts/demo\.py --|\.venv(-4\.5)?/bin/python scripts/demo\.py) .*$", run_demo_script),
+    (r"make probes( LINE=4\.5)?$", run_make_probes),
+    (r"\.venv/bin/python -m benchmarks\.furgen_speed --quick --out out/bench$", run_benchmark),
 ]
 
 
@@ -162,7 +191,7 @@ def runner_for(cmd):
 
 def test_every_readme_command_has_a_runner():
     commands = sh_commands()
-    assert commands[:2] == ["make demo", "make test"]
+    assert the_two_commands() == ["make demo", "make test"]
     missing = [c for c in commands if runner_for(c) is None]
     assert not missing, f"README commands no test runs: {missing}"
 
@@ -181,3 +210,24 @@ def test_readme_command_runs_as_written(cmd, tmp_path):
 def test_readme_example_script_is_short():
     # (that it works as written, in a fresh process, is test_readme_command_runs_as_written's)
     assert len(python_example().strip().splitlines()) <= 14
+
+
+def test_the_docs_python_examples_run_as_shown():
+    # docs' Python examples are written as interpreter sessions: each runs in a fresh process, printing
+    # what it shows
+    import os
+    import subprocess
+    import sys
+    seen = 0
+    for page in sorted((ROOT / "docs").glob("*.md")):
+        for block in re.findall(r"```python\n(.*?)```", page.read_text(encoding="utf-8"), flags=re.S):
+            assert block.lstrip().startswith(">>>"), f"{page.name}: a Python example is not a session"
+            script = ("import doctest, sys\n"
+                      f"t = doctest.DocTestParser().get_doctest({block!r}, {{}}, {page.name!r}, None, 0)\n"
+                      "r = doctest.DocTestRunner(optionflags=doctest.NORMALIZE_WHITESPACE)\n"
+                      "r.run(t)\nsys.exit(1 if r.failures or not t.examples else 0)\n")
+            r = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300,
+                               env=dict(os.environ, PYTHONPATH=str(ROOT)))
+            assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+            seen += 1
+    assert seen >= 1

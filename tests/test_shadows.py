@@ -6,16 +6,15 @@ import math
 import numpy as np
 import pytest
 
-from helpers import activate, attribute, bare_stage, datablock_names, evaluated, positions, render_image, skin_sphere
+from devtools.scenes import activate, attribute, bare_stage, datablock_names, evaluated, positions, render_image, skin_sphere
 
-F = None
-G = None
+O = LIFE = BK = None   # the installed extension's coat modules
 
 
 @pytest.fixture(autouse=True)
 def bound(blender):
-    global F, G
-    F, G = blender.addon.fur, blender.addon.geometry
+    global O, LIFE, BK
+    O, LIFE, BK = blender.addon.coat.owners, blender.addon.coat.life, blender.addon.coat.baking
     return blender
 
 
@@ -26,7 +25,7 @@ def furry(height=0.08, **kw):
     kw.setdefault("preset", "velvet")
     kw.setdefault("resolution", 32)
     assert bpy.ops.pelt.add_fur(height=height, **kw) == {"FINISHED"}
-    return s, F.coat_of(s)
+    return s, O.coat_of(s)
 
 
 def proxy_mesh(fur):
@@ -98,7 +97,7 @@ def test_bake_keeps_the_proxy_as_a_mesh_and_export_leaves_it_alone(tmp_path):
     t, other = furry()   # a second coat keeps the shared core alive, as in a real scene
     n = len(proxy_mesh(fur)[0])
     path = tmp_path / "coat.glb"
-    assert F.export_gltf(bpy.context, fur, str(path))["glb"] == str(path)
+    assert BK.export_gltf(bpy.context, fur, str(path))["glb"] == str(path)
     assert fur.pelt.shadow_proxy is not None and fur.pelt.shadow_proxy.modifiers.get("Pelt Shadow")
     import json, struct
     raw = path.read_bytes()
@@ -207,7 +206,7 @@ def test_camera_culling_leaves_the_picture_as_it_was():
 def test_files_from_before_fur_shadows_keep_their_look(tmp_path):
     import bpy
     s, old = furry()
-    new = F.create(bpy.context, skin_sphere(8, 4), preset="velvet", overrides={"resolution": 32})   # the Python API's defaults
+    new = LIFE.create(bpy.context, skin_sphere(8, 4), preset="velvet", overrides={"resolution": 32})   # the Python API's defaults
     old.pelt.fur_shadows = "FULL"           # what every coat was: every shell casting
     old.pelt.property_unset("fur_shadows")  # ... with no such setting saved
     path, names = tmp_path / "coats.blend", (old.name, new.name)

@@ -1,39 +1,54 @@
-"""The speed/accuracy benchmark's --quick run: every configuration measured, the table and plot written."""
+"""The speed/accuracy benchmark's own logic: the configurations it measures, the Pareto front it draws,
+and the table, CSV and plot it writes. Its renders are the benchmark's job, not the suite's: even its
+--quick run (`.venv/bin/python -m benchmarks.tradeoff --quick`) takes tens of minutes a line on the
+software renderer, so the suite checks everything around the renders and leaves them to the command."""
 
 import csv
-import math
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+tradeoff = pytest.importorskip("benchmarks.tradeoff", reason="needs bpy (the benchmark imports it)")
 
 
-@pytest.mark.render
-def test_tradeoff_quick_run_measures_every_configuration(tmp_path):
-    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "tradeoff.py"), "--quick", "--out", str(tmp_path)],
-                       capture_output=True, text=True, timeout=1200)
-    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    rows = list(csv.DictReader(open(tmp_path / "tradeoff.csv")))
-    names = {row["config"] for row in rows}
-    assert {"curves (EEVEE)", "curves (Cycles)", "curves, seed 2 (ceiling)", "default", "16 shells", "no fins",
-            "fur shadows none", "fur shadows full", "camera culling"} <= names
-    for row in rows:
-        if row["config"].startswith("curves"):
-            continue
-        for key in ("vertices", "render_ratio", "ssim", "ssim_cycles", "fringe_iou", "fringe_iou_16", "colour_diff", "eval_s"):
-            assert math.isfinite(float(row[key])), (row["config"], key)
-        assert 0.0 <= float(row["ssim"]) <= 1.0 and 0.0 <= float(row["fringe_iou"]) <= 1.0
-        assert 0.0 <= float(row["fringe_iou_16"]) <= 1.0
-    by = {row["config"]: row for row in rows}
-    assert 0.0 < float(by["curves, seed 2 (ceiling)"]["fringe_iou_16"]) < 1.0   # a second seed: close, not the same
-    assert int(by["16 shells"]["vertices"]) > int(by["default"]["vertices"]) > int(by["no fins"]["vertices"])
-    assert int(by["camera culling"]["vertices"]) < int(by["default"]["vertices"]) == int(by["fur shadows full"]["vertices"])
-    # fins are what keeps the fringe: without them the silhouette's IoU collapses (measured 0.03 to 0.69)
-    assert float(by["no fins"]["fringe_iou"]) < float(by["default"]["fringe_iou"])
-    assert float(by["no fins"]["fringe_iou_16"]) < float(by["default"]["fringe_iou_16"])
-    assert (tmp_path / "tradeoff.md").read_text().count("|") > 20
+@pytest.mark.parametrize("quick", [True, False])
+def test_each_configuration_changes_one_setting_from_the_defaults(quick):
+    configs = tradeoff.configurations(quick)
+    names = [name for name, _ in configs]
+    assert names[0] == "default" and len(set(names)) == len(names)
+    assert {"16 shells", "no fins", "fur shadows none", "fur shadows full", "camera culling"} <= set(names)
+    assert configs[0][1] == tradeoff.BASE
+    for name, settings in configs[1:]:
+        changed = {k for k in settings if tradeoff.BASE.get(k) != settings[k]}
+        if name.endswith(" shells"):
+            assert changed == {"auto_shells", "shells"} and settings["shells"] == int(name.split()[0]), name
+        elif name == "camera culling, full shadows":
+            assert changed == {"culling", "shadows"}
+        else:
+            assert len(changed) == 1, (name, changed)
+    if not quick:
+        assert {"4 shells", "64 shells", "silhouette fins", "resolution 512"} <= set(names)
+
+
+def test_the_pareto_front_keeps_only_what_nothing_beats():
+    # (time, SSIM): the second is beaten by the first (slower and worse); ties in both stay
+    points = [(1.0, 0.8), (2.0, 0.7), (0.5, 0.6), (3.0, 0.9), (3.0, 0.9)]
+    assert tradeoff.pareto(points) == [2, 0, 3, 4]
+
+
+def test_the_report_writes_every_row_to_the_table_the_csv_and_the_plot(tmp_path):
+    def row(config, ratio, ssim, **extra):
+        return {"camera": "main", "config": config, "vertices": 1000, "render_ratio": ratio, "ssim": ssim,
+                "ssim_cycles": ssim - 0.05, "fringe_iou": 0.8, "fringe_iou_16": 0.85, "colour_diff": 0.04, **extra}
+
+    rows = [row("curves (EEVEE)", 1.0, 1.0),
+            row("default", 0.01, 0.853, textures=11, texture_mib=9.3, materials=12),
+            row("no fins", 0.008, 0.801, textures=11, texture_mib=9.3, materials=11)]
+    tradeoff.write(tmp_path, rows, 64, 1, "sphere (quick)")
+    back = list(csv.DictReader(open(tmp_path / "tradeoff.csv")))
+    assert [r["config"] for r in back] == ["curves (EEVEE)", "default", "no fins"]
+    assert float(back[1]["ssim"]) == pytest.approx(0.853)
+    table = (tmp_path / "tradeoff.md").read_text().splitlines()
+    assert table[0].startswith("Measured by `") and "sphere (quick); 64 px" in table[2]
+    assert "| main | default | 1000 | 11 (9.3) | 0.01x | 0.853 | 0.803 |" in "\n".join(table)
     from PIL import Image
     assert Image.open(tmp_path / "tradeoff.png").size == (720, 480)

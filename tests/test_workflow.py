@@ -6,17 +6,18 @@ import time
 import numpy as np
 import pytest
 
-from helpers import activate, attribute, evaluated, mesh_object, positions, sphere
+from devtools.scenes import activate, attribute, evaluated, mesh_object, positions, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
-F = L = P = SP = None   # the installed extension's modules, bound per test
+O = BU = PA = L = P = SP = None   # the installed extension's modules, bound per test
 
 
 @pytest.fixture(autouse=True)
 def modules(blender):
-    global F, L, P, SP
-    F, L, P, SP = blender.addon.fur, blender.addon.live, blender.addon.presets, blender.addon.strand_props
+    global O, BU, PA, L, P, SP
+    O, BU, PA = blender.addon.coat.owners, blender.addon.coat.build, blender.addon.coat.params
+    L, P, SP = blender.addon.live, blender.addon.presets, blender.addon.strands
     L.clear()
     yield
     L.clear()
@@ -28,7 +29,7 @@ def add_fur(obj, **kw):
     kw.setdefault("preset", "bear")
     kw.setdefault("resolution", 32)
     assert bpy.ops.pelt.add_fur(**kw) == {"FINISHED"}
-    return F.coat_of(obj)
+    return O.coat_of(obj)
 
 
 def pixels(image):
@@ -63,7 +64,7 @@ def test_the_strand_settings_hold_the_preset_exactly(preset, blender):
     PRESETS = blender.furgen.PRESETS
     s = sphere(8, 4)
     fur = add_fur(s, preset=preset)
-    params = F.params_of(fur.pelt)
+    params = PA.params_of(fur.pelt)
     for name in SP.NAMES:
         assert getattr(params, name) == getattr(PRESETS[preset], name), name
     assert params.color_variation == pytest.approx(PRESETS[preset].color_variation)
@@ -75,11 +76,11 @@ def test_every_mode_of_a_strand_parameter_reaches_furgen():
     g = fur.pelt.curl_turns
     g.mode = "FIXED"
     g.value = 3.0
-    assert F.params_of(fur.pelt).curl_turns.kind == "fixed" and F.params_of(fur.pelt).curl_turns.a == 3.0
+    assert PA.params_of(fur.pelt).curl_turns.kind == "fixed" and PA.params_of(fur.pelt).curl_turns.a == 3.0
     g.mode, g.distribution, g.minimum, g.maximum = "RANDOM", "UNIFORM", 1.0, 2.0
-    assert (F.params_of(fur.pelt).curl_turns.kind, F.params_of(fur.pelt).curl_turns.b) == ("uniform", 2.0)
+    assert (PA.params_of(fur.pelt).curl_turns.kind, PA.params_of(fur.pelt).curl_turns.b) == ("uniform", 2.0)
     g.distribution, g.median, g.sigma = "LOGNORMAL", 2.5, 0.25
-    assert F.params_of(fur.pelt).curl_turns.kind == "lognormal"
+    assert PA.params_of(fur.pelt).curl_turns.kind == "lognormal"
     # a texture map in tile space: black gives Low, white gives High
     im = bpy.data.images.new("Stripes", 8, 8, float_buffer=True)
     rgba = np.zeros((8, 8, 4), np.float32)
@@ -88,12 +89,12 @@ def test_every_mode_of_a_strand_parameter_reaches_furgen():
     im.pixels.foreach_set(rgba.ravel())
     g = fur.pelt.length
     g.mode, g.image, g.map_low, g.map_high = "TEXTURE", im, 0.2, 0.9
-    p = F.params_of(fur.pelt).length
+    p = PA.params_of(fur.pelt).length
     assert p.kind == "texture" and (p.a, p.b) == (0.2, 0.9)
     np.testing.assert_allclose(p.map[:, :4], 0.0) and np.testing.assert_allclose(p.map[:, 4:], 1.0)
     # tilt is an angle in Blender and degrees in FurGen
     fur.pelt.tilt.mode, fur.pelt.tilt.value = "FIXED", np.radians(30.0)
-    assert F.params_of(fur.pelt).tilt.a == pytest.approx(30.0)
+    assert PA.params_of(fur.pelt).tilt.a == pytest.approx(30.0)
 
 
 def test_the_azimuths_mean_is_the_comb_and_turns_the_coat_at_once():
@@ -110,7 +111,7 @@ def test_tile_size_reaches_furgen_and_keeps_the_texels_their_size_on_the_surface
     scale, key = fur.pelt.uv_scale, fur.pelt.texture_key
     fur.pelt.tile_size = 0.5
     L.flush()
-    assert F.params_of(fur.pelt).tile_size == pytest.approx(0.5)
+    assert PA.params_of(fur.pelt).tile_size == pytest.approx(0.5)
     assert fur.pelt.uv_scale == pytest.approx(scale / 2, rel=1e-4) and fur.pelt.texture_key != key
 
 
@@ -139,18 +140,18 @@ def test_a_texture_map_that_cannot_be_read_is_refused_and_the_textures_stay(tmp_
 def test_strand_settings_rebake_by_themselves_debounced_and_in_steps():
     fur = add_fur(sphere(8, 4))
     before = shell_pixels(fur)
-    F.WORK.clear()
+    O.WORK.clear()
     for seed in (1, 2, 3, 4, 5):   # a slider dragged through five values
         fur.pelt.seed = seed
-    assert L.busy() and F.WORK["textures"] == 0      # nothing baked while the setting moves
+    assert L.busy() and O.WORK["textures"] == 0      # nothing baked while the setting moves
     assert L.step(now=time.monotonic()) and not L._running   # not due until it has rested
     steps = 0
     while L.busy():
         L.step(now=float("inf"))
         steps += 1
-    assert F.WORK["textures"] == 1 and steps >= 4    # one bake, for the last value, over several calls
+    assert O.WORK["textures"] == 1 and steps >= 4    # one bake, for the last value, over several calls
     assert not np.array_equal(shell_pixels(fur), before)
-    assert fur.pelt.texture_key == F.texture_key(fur)
+    assert fur.pelt.texture_key == PA.texture_key(fur)
 
 
 def test_a_bad_value_typed_through_python_is_reported_and_changes_nothing():
@@ -170,44 +171,44 @@ def test_a_bad_value_typed_through_python_is_reported_and_changes_nothing():
 def test_only_the_work_a_change_needs_is_redone_with_two_coats_sharing():
     a, b = sphere(8, 4, name="A"), sphere(8, 4, name="B")
     fa, fb = add_fur(a), add_fur(b)
-    assert F.textures_of(fa) == F.textures_of(fb) and F.materials_of(fa) == F.materials_of(fb)
-    F.WORK.clear()
+    assert O.textures_of(fa) == O.textures_of(fb) and O.materials_of(fa) == O.materials_of(fb)
+    O.WORK.clear()
     fb.pelt.root_color = (1.0, 0.0, 0.0)          # look: no texture, lookup, material or geometry work
     fb.pelt.sheen_strength = 1.5
     L.flush()
-    assert sum(F.WORK.values()) == 0 and F.materials_of(fa) == F.materials_of(fb)
+    assert sum(O.WORK.values()) == 0 and O.materials_of(fa) == O.materials_of(fb)
     fb.pelt.render_shells = 4                     # a shell count: geometry inputs only
     fb.pelt.height = 0.05
     L.flush()
-    assert set(F.WORK) == {"geometry"} and F.textures_of(fa) == F.textures_of(fb)
-    F.WORK.clear()
+    assert set(O.WORK) == {"geometry"} and O.textures_of(fa) == O.textures_of(fb)
+    O.WORK.clear()
     fb.pelt.shininess = 200.0                     # the small lookup texture only
-    assert F.WORK["textures"] == 0 and F.WORK["lut"] == 1 and F.textures_of(fa) == F.textures_of(fb)
-    F.WORK.clear()
+    assert O.WORK["textures"] == 0 and O.WORK["lut"] == 1 and O.textures_of(fa) == O.textures_of(fb)
+    O.WORK.clear()
     mine = shell_pixels(fa)
     fb.pelt.seed = 9                              # strands: B's own textures, A's untouched
     L.flush()
-    assert F.WORK["textures"] == 1 and F.textures_of(fa) != F.textures_of(fb)
+    assert O.WORK["textures"] == 1 and O.textures_of(fa) != O.textures_of(fb)
     assert np.array_equal(shell_pixels(fa), mine)
-    F.WORK.clear()
-    F.build(__import__("bpy").context, fb)        # nothing changed since: nothing is redone
-    assert F.WORK["textures"] == F.WORK["lut"] == F.WORK["materials"] == 0
+    O.WORK.clear()
+    BU.build(__import__("bpy").context, fb)        # nothing changed since: nothing is redone
+    assert O.WORK["textures"] == O.WORK["lut"] == O.WORK["materials"] == 0
 
 
 @pytest.mark.parametrize("how", ["save", "render"])
 def test_renders_and_saves_finish_a_pending_rebake(how, tmp_path):
     import bpy
-    from helpers import RenderCounts
+    from devtools.scenes import RenderCounts
     fur = add_fur(sphere(8, 4))
     old = shell_pixels(fur)
     fur.pelt.seed = 4
-    assert L.busy() and fur.pelt.texture_key != F.texture_key(fur)
+    assert L.busy() and fur.pelt.texture_key != PA.texture_key(fur)
     if how == "save":
         bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "coat.blend"))
     else:
         with RenderCounts(fur.name) as rc:
             rc.render(bpy.context.scene)
-    assert not L.busy() and fur.pelt.texture_key == F.texture_key(fur)
+    assert not L.busy() and fur.pelt.texture_key == PA.texture_key(fur)
     assert not np.array_equal(shell_pixels(fur), old)
 
 
@@ -216,7 +217,7 @@ def test_the_live_timer_waits_for_the_setting_to_rest_then_bakes_in_steps():
     # Blender would: each time it returns its next interval, until it returns None)
     import bpy
     fur = add_fur(sphere(8, 4))
-    F.WORK.clear()
+    O.WORK.clear()
     fur.pelt.seed = 6
     assert bpy.app.timers.is_registered(L._timer)
     start = time.monotonic()
@@ -224,25 +225,25 @@ def test_the_live_timer_waits_for_the_setting_to_rest_then_bakes_in_steps():
     while True:
         interval = L._timer()
         calls += 1
-        if F.WORK["textures"] == 0:
+        if O.WORK["textures"] == 0:
             assert time.monotonic() - start < L.DEBOUNCE + 0.5 or L._running   # nothing baked before it rests
         if interval is None:
             break
         assert interval == L.TICK
         time.sleep(interval)
     assert time.monotonic() - start >= L.DEBOUNCE and calls > L.DEBOUNCE / L.TICK
-    assert F.WORK["textures"] == 1 and fur.pelt.texture_key == F.texture_key(fur) and not L.busy()
+    assert O.WORK["textures"] == 1 and fur.pelt.texture_key == PA.texture_key(fur) and not L.busy()
     bpy.app.timers.unregister(L._timer) if bpy.app.timers.is_registered(L._timer) else None
 
 
 def test_bake_textures_asked_for_then_a_setting_changed_bakes_everything_once_for_the_new_setting():
     fur = add_fur(sphere(8, 4))
-    F.WORK.clear()
+    O.WORK.clear()
     L.request(fur, delay=0.0, force=True)      # Bake Textures clicked ...
     fur.pelt.seed = 8                          # ... and a strand setting changed before it ran
     L.flush()
-    assert F.WORK["textures"] == 1 and F.WORK["lut"] == 1 and F.WORK["materials"] == 1   # still forced: everything, once
-    assert fur.pelt.texture_key == F.texture_key(fur) and fur.pelt.seed == 8
+    assert O.WORK["textures"] == 1 and O.WORK["lut"] == 1 and O.WORK["materials"] == 1   # still forced: everything, once
+    assert fur.pelt.texture_key == PA.texture_key(fur) and fur.pelt.seed == 8
 
 
 # --- presets ---------------------------------------------------------------------------------------
@@ -261,7 +262,7 @@ def test_presets_menu_applies_furgens_and_the_users_own(tmp_path, blender):
     fur.pelt.tilt.mean = np.radians(40.0)
     fur.pelt.self_shadow = 0.2
     L.flush()
-    mine = F.params_of(fur.pelt)
+    mine = PA.params_of(fur.pelt)
     assert bpy.ops.pelt.preset_add(name="Long Brown") == {"FINISHED"}
     labels = [label for label, _ in P.user_presets()]
     assert labels == ["Long Brown"] and fur.pelt.preset_name == "Long Brown"
@@ -269,12 +270,12 @@ def test_presets_menu_applies_furgens_and_the_users_own(tmp_path, blender):
     assert bpy.ops.pelt.preset_apply(name="velvet") == {"FINISHED"}   # FurGen's presets hold strands, not the look
     assert L.busy()   # the textures follow in steps
     L.flush()
-    assert fur.pelt.texture_key == F.texture_key(fur)
-    assert strands(F.params_of(fur.pelt)) == strands(PRESETS["velvet"]) and fur.pelt.self_shadow == pytest.approx(0.6)
+    assert fur.pelt.texture_key == PA.texture_key(fur)
+    assert strands(PA.params_of(fur.pelt)) == strands(PRESETS["velvet"]) and fur.pelt.self_shadow == pytest.approx(0.6)
     path = P.user_presets()[0][1]
     assert bpy.ops.pelt.preset_apply(filepath=path) == {"FINISHED"}
     L.flush()
-    assert strands(F.params_of(fur.pelt)) == strands(mine) and fur.pelt.seed == 3 and fur.pelt.self_shadow == pytest.approx(0.2)
+    assert strands(PA.params_of(fur.pelt)) == strands(mine) and fur.pelt.seed == 3 and fur.pelt.self_shadow == pytest.approx(0.2)
     assert bpy.ops.pelt.preset_add(remove_active=True) == {"FINISHED"}
     assert P.user_presets() == []
 
@@ -321,11 +322,11 @@ def test_a_garbage_preset_file_is_refused_and_leaves_the_scene_unchanged(text, t
     path = tmp_path / "bad.json"
     path.write_text(text)
     settings = {k: str(getattr(fur.pelt, k)) for k in ("params_json", "density", "texture_key", "self_shadow", "preset_name")}
-    strands = F.params_of(fur.pelt)
+    strands = PA.params_of(fur.pelt)
     before = everything()
     with pytest.raises(RuntimeError, match="Pelt: "):
         bpy.ops.pelt.preset_apply(filepath=str(path))
-    assert {k: str(getattr(fur.pelt, k)) for k in settings} == settings and F.params_of(fur.pelt) == strands
+    assert {k: str(getattr(fur.pelt, k)) for k in settings} == settings and PA.params_of(fur.pelt) == strands
     assert everything() == before
 
 
@@ -342,10 +343,10 @@ def test_add_fur_works_on_every_selected_mesh_and_updates_on_a_second_call():
     camera.select_set(True)                          # not a mesh: skipped, not refused
     bpy.context.view_layer.objects.active = a
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=32) == {"FINISHED"}
-    assert F.coat_of(a) is not None and F.coat_of(b) is not None
+    assert O.coat_of(a) is not None and O.coat_of(b) is not None
     names = sorted(o.name for o in bpy.data.objects)
     assert bpy.ops.pelt.add_fur(preset="velvet", resolution=32, seed=4) == {"FINISHED"}
-    assert sorted(o.name for o in bpy.data.objects) == names and F.coat_of(b).pelt.seed == 4
+    assert sorted(o.name for o in bpy.data.objects) == names and O.coat_of(b).pelt.seed == 4
 
 
 def test_operators_have_tooltips_and_undo_where_they_change_data():
@@ -371,11 +372,11 @@ def test_undo_and_redo_bring_back_the_settings_and_the_pixels():
     second, lut = shell_pixels(fur), pixels(fur.pelt.lut)
     bpy.ops.ed.undo_push(message="seed")
     assert bpy.ops.ed.undo() == {"FINISHED"}
-    fur = F.coat_of(bpy.data.objects["Undone"])
+    fur = O.coat_of(bpy.data.objects["Undone"])
     assert fur.pelt.seed == 0 and np.array_equal(shell_pixels(fur), first)
     assert not np.array_equal(pixels(fur.pelt.lut), lut)
     assert bpy.ops.ed.redo() == {"FINISHED"}
-    fur = F.coat_of(bpy.data.objects["Undone"])
+    fur = O.coat_of(bpy.data.objects["Undone"])
     assert fur.pelt.seed == 7 and np.array_equal(shell_pixels(fur), second) and np.array_equal(pixels(fur.pelt.lut), lut)
 
 
@@ -434,7 +435,7 @@ def test_add_then_remove_leaves_every_collection_and_the_presets_as_they_were():
     s = sphere(8, 4, name="Clean")
     before, presets = everything(), P.user_presets()
     add_fur(s)
-    activate(F.coat_of(s))
+    activate(O.coat_of(s))
     assert bpy.ops.pelt.remove_fur() == {"FINISHED"}
     assert everything() == before and P.user_presets() == presets
 
@@ -444,7 +445,7 @@ def test_add_twice_and_rebake_ten_times_makes_no_copies():
     s = sphere(8, 4, name="Twice")
     add_fur(s)
     add_fur(s, seed=2)
-    fur = F.coat_of(s)
+    fur = O.coat_of(s)
     activate(fur)
     for seed in range(10):
         fur.pelt.seed = seed
@@ -475,8 +476,8 @@ def test_a_linked_duplicate_gets_no_coat_until_asked_and_an_appended_coat_comes_
     activate(s)
     bpy.ops.object.duplicate(linked=True)
     twin = bpy.context.active_object
-    assert twin.data == s.data and F.coat_of(twin) is None
-    assert F.coat_of(s) == fur and len([o for o in bpy.data.objects if F.is_coat(o)]) == 1
+    assert twin.data == s.data and O.coat_of(twin) is None
+    assert O.coat_of(s) == fur and len([o for o in bpy.data.objects if O.is_coat(o)]) == 1
     twin_fur = add_fur(twin, preset="velvet", shells=4, auto_shells=False)
     assert twin_fur.pelt.surface == twin and len(evaluated(twin_fur).vertices) == len(evaluated(fur).vertices)
     count, name = len(evaluated(fur).vertices), fur.name
@@ -487,9 +488,9 @@ def test_a_linked_duplicate_gets_no_coat_until_asked_and_an_appended_coat_comes_
         dst.objects = ["Original", name]
     for obj in dst.objects:
         bpy.context.scene.collection.objects.link(obj)
-    appended = F.coat_of(bpy.data.objects["Original"])
+    appended = O.coat_of(bpy.data.objects["Original"])
     assert appended is not None and len(evaluated(appended).vertices) == count
-    assert all(m is not None and m.users for m in F.materials_of(appended)) and appended.pelt.shell_images[0].image.packed_file is not None
+    assert all(m is not None and m.users for m in O.materials_of(appended)) and appended.pelt.shell_images[0].image.packed_file is not None
     assert tuple(appended.pelt.shell_images[0].image.size) == (32, 32)
 
 
@@ -628,14 +629,14 @@ def test_a_new_uv_map_keeps_the_texels_their_size_on_the_surface():
 @pytest.mark.render
 def test_an_appended_coat_renders_the_same_in_the_new_file(tmp_path):
     import bpy
-    from helpers import render_image
+    from devtools.scenes import render_image
     for o in list(bpy.data.objects):
         if o.type == "MESH":
             bpy.data.objects.remove(o)
     s = sphere(16, 8, name="Source")
     fur = add_fur(s, preset="bear", shells=8, auto_shells=False)
     name = fur.name
-    here = render_image(bpy.context.scene, size=48, samples=1)
+    here = render_image(bpy.context.scene, size=48, samples=1, shadows=False)
     path = tmp_path / "source.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     fresh_file(empty=False)   # the same camera and light, no Pelt datablocks
@@ -646,7 +647,7 @@ def test_an_appended_coat_renders_the_same_in_the_new_file(tmp_path):
         dst.objects = ["Source", name]
     for obj in dst.objects:
         bpy.context.scene.collection.objects.link(obj)
-    there = render_image(bpy.context.scene, size=48, samples=1)
+    there = render_image(bpy.context.scene, size=48, samples=1, shadows=False)
     assert (here[..., 3] > 0.5).mean() > 0.2                     # the coat is in the picture
     assert np.abs(there - here).mean() < 0.01
 
@@ -672,7 +673,7 @@ def test_add_fur_and_bake_textures_invoked_bake_in_timer_steps(blender):
     s = sphere(8, 4, name="Clicked")
     activate(s)
     result, reports = _invoke(ops.PELT_OT_add_fur, preset="bear", resolution=32)
-    fur = F.coat_of(s)
+    fur = O.coat_of(s)
     assert result == {"FINISHED"} and "in steps" in reports[-1][1]
     assert fur is not None and not fur.pelt.shell_images and L.busy()   # the coat is there, its bake to come
     steps = 0
@@ -680,12 +681,12 @@ def test_add_fur_and_bake_textures_invoked_bake_in_timer_steps(blender):
         L.step(now=float("inf"))
         steps += 1
     assert steps >= 6 and fur.pelt.shell_images and len(evaluated(fur).vertices) > 0
-    F.WORK.clear()
+    O.WORK.clear()
     activate(fur)
     result, reports = _invoke(ops.PELT_OT_bake_textures)
-    assert result == {"FINISHED"} and F.WORK["textures"] == 0 and L.busy()
+    assert result == {"FINISHED"} and O.WORK["textures"] == 0 and L.busy()
     L.flush()
-    assert F.WORK["textures"] == 1 and F.WORK["lut"] == 1   # forced: everything again
+    assert O.WORK["textures"] == 1 and O.WORK["lut"] == 1   # forced: everything again
     fur.pelt.length.minimum, fur.pelt.length.maximum = 0.9, 0.5
     fur.pelt.length.mode, fur.pelt.length.distribution = "RANDOM", "UNIFORM"
     L.clear()
@@ -702,13 +703,13 @@ def test_undo_and_redo_of_add_and_remove_leave_a_whole_coat():
     pixels_then = shell_pixels(fur)
     bpy.ops.ed.undo_push(message="add fur")
     assert bpy.ops.ed.undo() == {"FINISHED"}
-    assert F.coat_of(bpy.data.objects["Steps"]) is None and everything() == before
+    assert O.coat_of(bpy.data.objects["Steps"]) is None and everything() == before
     assert bpy.ops.ed.redo() == {"FINISHED"}
-    fur = F.coat_of(bpy.data.objects["Steps"])
+    fur = O.coat_of(bpy.data.objects["Steps"])
     assert fur is not None and np.array_equal(shell_pixels(fur), pixels_then) and len(evaluated(fur).vertices) > 0
     activate(fur)
     assert bpy.ops.pelt.remove_fur() == {"FINISHED"}
     bpy.ops.ed.undo_push(message="remove fur")
     assert bpy.ops.ed.undo() == {"FINISHED"}
-    fur = F.coat_of(bpy.data.objects["Steps"])
+    fur = O.coat_of(bpy.data.objects["Steps"])
     assert fur is not None and np.array_equal(shell_pixels(fur), pixels_then) and len(evaluated(fur).vertices) > 0

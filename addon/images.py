@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import bpy
 
-from ..shaders import attributes as A
+from .. import furgen
+from .. import attributes as A
 
 ROLE = "pelt_role"   # ID property naming what a datablock is to its coat (for people and for checks)
 
@@ -40,8 +41,6 @@ def bake_textures(label: str, textures, lod: int = 0, existing=None) -> dict:
     """Make or update one coat's texture images. Shell slices go four to an 8-bit RGBA image (one slice a
     channel, so each keeps its own mip chain). ``existing`` ({"shells": [...], "fin", "color"}) are the
     coat's own images to rewrite in place; anything else is made new, named after ``label``."""
-    from .. import furgen
-
     existing = existing or {}
 
     def level(image):   # mip level ``lod``, or the smallest there is
@@ -74,8 +73,6 @@ def bake_textures(label: str, textures, lod: int = 0, existing=None) -> dict:
 
 def bake_lut(label: str, size: int, shininess: float, existing=None):
     """The float lookup texture (anisotropic lighting), made or rewritten in place."""
-    from .. import furgen
-
     im = _image(f"Pelt {label} LUT", size, size, float_buffer=True, existing=existing)
     _write(im, furgen.anisotropic_lut(size=size, shininess=shininess), "LUT")
     return im

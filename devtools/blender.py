@@ -1,5 +1,5 @@
-"""What every Blender benchmark shares: Pelt built and installed from its zip into a throw-away user
-folder (as a user installs it), and the demo's bear written to a scratch file."""
+"""Pelt built by Blender's own extension tool and installed from its zip into a throw-away user folder
+(as a user installs it), the demo's bear written to a scratch file, and a coat's evaluation timed."""
 
 from __future__ import annotations
 
@@ -17,12 +17,27 @@ ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="pelt-bench-"))
 
 
+def extension_tool():
+    """Blender's own extension CLI, shipped inside the bpy wheel."""
+    for p in sys.path:
+        found = glob.glob(os.path.join(p, "bpy", "*", "scripts", "addons_core", "bl_pkg", "cli", "blender_ext.py"))
+        if found:
+            return found[0]
+    raise RuntimeError("blender_ext.py not found: is the bpy wheel installed?")
+
+
+def build_zip(out=None) -> Path:
+    """The extension built from this checkout by Blender's tool, as a user would download it."""
+    out = Path(out or tempfile.mkdtemp(prefix="pelt-dist-"))
+    subprocess.run([sys.executable, extension_tool(), "build", "--source-dir", str(ROOT), "--output-dir", str(out)],
+                   check=True, capture_output=True)
+    return next(out.glob("pelt-*.zip"))
+
+
 def install():
+    """Pelt installed from its zip into this process's user folder and enabled; its module."""
     import bpy
-    tool = next(f for p in sys.path for f in glob.glob(os.path.join(p, "bpy", "*", "scripts", "addons_core", "bl_pkg", "cli", "blender_ext.py")))
-    dist = Path(tempfile.mkdtemp())
-    subprocess.run([sys.executable, tool, "build", "--source-dir", str(ROOT), "--output-dir", str(dist)], check=True, capture_output=True)
-    bpy.ops.extensions.package_install_files(filepath=str(next(dist.glob("*.zip"))), repo="user_default", enable_on_install=True)
+    bpy.ops.extensions.package_install_files(filepath=str(build_zip()), repo="user_default", enable_on_install=True)
     return importlib.import_module("bl_ext.user_default.pelt")
 
 

@@ -21,55 +21,16 @@ import math
 
 import bpy
 
-from ..shaders import attributes as A
-from ..shaders.nodetree import Tree, interface
-from . import geometry as G
+from ... import settings as S
+from ... import attributes as A
+from ...shaders.nodetree import Tree
+from . import inputs as GI
+from .nodes import named, remove, sample, store, switch
 
 MODIFIER = "Pelt Motion"
 TAG = "pelt_motion_parts"     # ID property of a motion group: the parts it has, e.g. "droop,inertia"
 VERSION_TAG = "pelt_motion_version"
 VERSION = 2
-PARTS = ("droop", "wind", "inertia")
-
-# (name, socket type, default, socket properties); the coat's settings (props.py) mirror them
-INPUTS = [
-    ("Surface", "NodeSocketObject", None, {}),
-    ("Height", "NodeSocketFloat", 0.08, {"subtype": "DISTANCE", "min_value": 0.0}),
-    ("Length Map", "NodeSocketString", "", {}),
-    ("Stiffness", "NodeSocketFloat", 0.0, {"min_value": 0.0, "max_value": 1.0, "description": "Where strands bend: 0 along their length, 1 near the tip"}),
-    ("Droop", "NodeSocketFloat", 0.0, {"min_value": 0.0, "max_value": 1.0, "description": "How far tips sag along the skin, as a fraction of the fur height"}),
-    ("Gravity", "NodeSocketVector", (0.0, 0.0, -1.0), {"description": "Direction of the droop (world space)"}),
-    ("Wind", "NodeSocketFloat", 0.0, {"min_value": 0.0, "max_value": 1.0, "description": "How far gusts move the tips, as a fraction of the fur height"}),
-    ("Wind Direction", "NodeSocketVector", (1.0, 0.0, 0.0), {"description": "Where the wind blows (world space)"}),
-    ("Gust Size", "NodeSocketFloat", 1.0, {"subtype": "DISTANCE", "min_value": 1e-4, "description": "Size of a gust in world units"}),
-    ("Gust Speed", "NodeSocketFloat", 1.0, {"min_value": 0.0, "description": "How fast the gusts change (per second)"}),
-    ("Inertia", "NodeSocketFloat", 0.0, {"min_value": 0.0, "max_value": 1.0, "description": "How much of the tips' lag the coat shows"}),
-    ("Spring", "NodeSocketFloat", 2.0, {"min_value": 0.0, "max_value": 50.0, "description": "Natural frequency of the tip spring (Hz)"}),
-    ("Damping", "NodeSocketFloat", 0.3, {"min_value": 0.0, "max_value": 10.0, "description": "Damping ratio of the tip spring (1 = critical)"}),
-]
-
-
-SETTINGS = {   # modifier input -> the coat's setting it comes from (props.py's motion_* settings)
-    "Stiffness": "motion_stiffness", "Droop": "motion_droop", "Gravity": "motion_gravity", "Wind": "motion_wind",
-    "Wind Direction": "motion_wind_direction", "Gust Size": "motion_gust_size", "Gust Speed": "motion_gust_speed",
-    "Inertia": "motion_inertia", "Spring": "motion_spring", "Damping": "motion_damping",
-}
-
-
-def input_values(settings) -> dict:
-    """The motion modifier's inputs from a coat's settings."""
-    values = {"Surface": settings.surface, "Height": settings.height, "Length Map": settings.length_map}
-    for name, key in SETTINGS.items():
-        value = getattr(settings, key)
-        values[name] = tuple(value) if name in ("Gravity", "Wind Direction") else value
-    return values
-
-
-def parts_of(settings) -> tuple:
-    """The motion parts a coat's settings ask for (empty: no motion modifier at all)."""
-    on = {"droop": settings.motion_droop > 0.0, "wind": settings.motion_wind > 0.0, "inertia": settings.motion_inertia > 0.0}
-    return tuple(p for p in PARTS if on[p])
-
 
 def find_group(parts):
     tag = ",".join(parts)
@@ -83,13 +44,7 @@ def motion_group(parts):
         return tree
     if tree is None:
         tree = bpy.data.node_groups.new("Pelt Motion (" + ", ".join(p.title() for p in parts) + ")", "GeometryNodeTree")
-    sockets = [("Geometry", "OUTPUT", "NodeSocketGeometry", {}), ("Geometry", "INPUT", "NodeSocketGeometry", {})]
-    for name, kind, default, props in INPUTS:
-        p = dict(props)
-        if default is not None:
-            p["default_value"] = default
-        sockets.append((name, "INPUT", kind, p))
-    interface(tree, sockets)
+    GI.declare(tree, S.MOTION, outputs=(("Geometry", "OUTPUT", "NodeSocketGeometry", {}), ("Geometry", "INPUT", "NodeSocketGeometry", {})))
     _build(Tree(tree), parts)
     tree[TAG] = ",".join(parts)
     tree[VERSION_TAG] = VERSION
@@ -133,23 +88,23 @@ def _build(t, parts):
     surface = t.node("GeometryNodeObjectInfo", transform_space="RELATIVE")
     t.link(I["Surface"], surface.inputs["Object"])
     skin = surface.outputs["Geometry"]
-    length = G._named(t, I["Length Map"])
-    length = G._switch(t, "FLOAT", length.outputs["Exists"], 1.0, t.math("MAXIMUM", length.outputs["Attribute"], 0.0))
+    length = named(t, I["Length Map"])
+    length = switch(t, "FLOAT", length.outputs["Exists"], 1.0, t.math("MAXIMUM", length.outputs["Attribute"], 0.0))
     normal_local = t.vmath("NORMALIZE", t.node("GeometryNodeInputNormal").outputs["Normal"])
     reach_w = _xform_dir(t, world, t.vmath("SCALE", normal_local, scale=t.math("MULTIPLY", I["Height"], length)))
     limit = t.vmath("LENGTH", reach_w, out="Value")                    # the fur's height there, in world units
     normal_w = t.vmath("NORMALIZE", reach_w)
     pos_w = _xform_point(t, world, t.node("GeometryNodeInputPosition").outputs[0])
-    skin = G._store(t, skin, "pelt_m_limit", limit, "FLOAT", "POINT")
-    skin = G._store(t, skin, "pelt_m_reach", t.math("MULTIPLY", I["Height"], length), "FLOAT", "POINT")   # the same, local
-    skin = G._store(t, skin, "pelt_m_normal", normal_w, "FLOAT_VECTOR", "POINT")
-    skin = G._store(t, skin, "pelt_m_rest", t.vmath("ADD", pos_w, reach_w), "FLOAT_VECTOR", "POINT")
+    skin = store(t, skin, "pelt_m_limit", limit, "FLOAT", "POINT")
+    skin = store(t, skin, "pelt_m_reach", t.math("MULTIPLY", I["Height"], length), "FLOAT", "POINT")   # the same, local
+    skin = store(t, skin, "pelt_m_normal", normal_w, "FLOAT_VECTOR", "POINT")
+    skin = store(t, skin, "pelt_m_rest", t.vmath("ADD", pos_w, reach_w), "FLOAT_VECTOR", "POINT")
     points = t.node("GeometryNodeMeshToPoints", mode="VERTICES")
     t.link(skin, points.inputs["Mesh"])
     points = points.outputs[0]
 
     def at(name, data_type="FLOAT_VECTOR"):
-        return G._named(t, name, data_type).outputs["Attribute"]
+        return named(t, name, data_type).outputs["Attribute"]
 
     tip = t.vmath("SCALE", (0.0, 0.0, 0.0), scale=0.0)   # the tip displacement per surface point (world), summed
     if "droop" in parts:
@@ -166,31 +121,31 @@ def _build(t, parts):
         blow = t.vmath("ADD", t.vmath("SCALE", t.vmath("NORMALIZE", I["Wind Direction"]), scale=strength), t.vmath("SCALE", gust, scale=0.5))
         blow = _tangential(t, blow, at("pelt_m_normal"))
         tip = t.vmath("ADD", tip, t.vmath("SCALE", blow, scale=t.math("MULTIPLY", I["Wind"], at("pelt_m_limit", "FLOAT"))))
-    points = G._store(t, points, "pelt_m_tip", tip, "FLOAT_VECTOR", "POINT")
+    points = store(t, points, "pelt_m_tip", tip, "FLOAT_VECTOR", "POINT")
     if "inertia" in parts:
         state = _inertia(t, I, points)
-        offset = G._sample(t, state, at("pelt_m_offset"), t.node("GeometryNodeInputIndex").outputs[0], "FLOAT_VECTOR")
+        offset = sample(t, state, at("pelt_m_offset"), t.node("GeometryNodeInputIndex").outputs[0], "FLOAT_VECTOR")
         lag = t.vmath("SCALE", offset, scale=I["Inertia"])
-        points = G._store(t, points, "pelt_m_tip", t.vmath("ADD", at("pelt_m_tip"), lag), "FLOAT_VECTOR", "POINT")
+        points = store(t, points, "pelt_m_tip", t.vmath("ADD", at("pelt_m_tip"), lag), "FLOAT_VECTOR", "POINT")
     # never further than the fur's height from where the still coat has it
     tip = at("pelt_m_tip")
     size = t.vmath("LENGTH", tip, out="Value")
     held = t.vmath("SCALE", tip, scale=t.math("DIVIDE", t.math("MINIMUM", size, at("pelt_m_limit", "FLOAT")), t.math("MAXIMUM", size, 1e-12)))
-    points = G._store(t, points, "pelt_m_tip", held, "FLOAT_VECTOR", "POINT")
+    points = store(t, points, "pelt_m_tip", held, "FLOAT_VECTOR", "POINT")
 
     # every coat vertex: its surface vertex's tip displacement, bent by height, in the coat's space
-    vertex = G._named(t, A.VERTEX, "INT").outputs["Attribute"]
-    tip_local = _xform_dir(t, local, G._sample(t, points, at("pelt_m_tip"), vertex, "FLOAT_VECTOR"))
-    height = G._named(t, A.HEIGHT).outputs["Attribute"]
+    vertex = named(t, A.VERTEX, "INT").outputs["Attribute"]
+    tip_local = _xform_dir(t, local, sample(t, points, at("pelt_m_tip"), vertex, "FLOAT_VECTOR"))
+    height = named(t, A.HEIGHT).outputs["Attribute"]
     power = t.math("ADD", 1.0, t.math("MULTIPLY", I["Stiffness"], 3.0))
     bend = t.math("POWER", t.math("MAXIMUM", height, 0.0), power)     # furgen.motion.bend
     move = t.vmath("SCALE", tip_local, scale=bend)
     # the bent strand's direction: the still tangent times the fur height, plus d(move)/d(height)
     slope = t.vmath("SCALE", tip_local, scale=t.math("MULTIPLY", power, t.math("POWER", t.math("MAXIMUM", height, 1e-3), t.math("SUBTRACT", power, 1.0))))
-    reach = G._sample(t, points, at("pelt_m_reach", "FLOAT"), vertex, "FLOAT")
-    still = t.vmath("SCALE", G._named(t, A.TANGENT, "FLOAT_VECTOR").outputs["Attribute"], scale=reach)
+    reach = sample(t, points, at("pelt_m_reach", "FLOAT"), vertex, "FLOAT")
+    still = t.vmath("SCALE", named(t, A.TANGENT, "FLOAT_VECTOR").outputs["Attribute"], scale=reach)
     tangent = t.vmath("NORMALIZE", t.vmath("ADD", still, slope))
-    coat = G._store(t, coat, A.TANGENT, tangent, "FLOAT_VECTOR", "POINT")
+    coat = store(t, coat, A.TANGENT, tangent, "FLOAT_VECTOR", "POINT")
     moved = t.node("GeometryNodeSetPosition")
     t.link(coat, moved.inputs["Geometry"])
     t.link(move, moved.inputs["Offset"])
@@ -203,14 +158,14 @@ def _inertia(t, I, points):
     sim_in = t.node("GeometryNodeSimulationInput")
     sim_out = t.node("GeometryNodeSimulationOutput")
     sim_in.pair_with_output(sim_out)
-    start = G._store(t, points, "pelt_m_offset", (0.0, 0.0, 0.0), "FLOAT_VECTOR", "POINT")
-    start = G._store(t, start, "pelt_m_velocity", (0.0, 0.0, 0.0), "FLOAT_VECTOR", "POINT")
+    start = store(t, points, "pelt_m_offset", (0.0, 0.0, 0.0), "FLOAT_VECTOR", "POINT")
+    start = store(t, start, "pelt_m_velocity", (0.0, 0.0, 0.0), "FLOAT_VECTOR", "POINT")
     t.link(start, sim_in.inputs["Geometry"])
     before = sim_in.outputs["Geometry"]   # the state geometry of the previous step
     dt = sim_in.outputs["Delta Time"]
 
     def prev(name, data_type="FLOAT_VECTOR"):
-        return G._sample(t, before, G._named(t, name, data_type).outputs["Attribute"],
+        return sample(t, before, named(t, name, data_type).outputs["Attribute"],
                          t.node("GeometryNodeInputIndex").outputs[0], data_type)
 
     size_before = t.node("GeometryNodeAttributeDomainSize", component="POINTCLOUD")
@@ -224,7 +179,7 @@ def _inertia(t, I, points):
     warn.inputs["Message"].default_value = "Pelt: the surface's vertex count changed, so the fur's motion restarted"
     restart = warn.outputs["Show"]
 
-    rest_now = G._named(t, "pelt_m_rest", "FLOAT_VECTOR").outputs["Attribute"]
+    rest_now = named(t, "pelt_m_rest", "FLOAT_VECTOR").outputs["Attribute"]
     moved = t.vmath("SUBTRACT", rest_now, prev("pelt_m_rest"))
     o = t.vmath("SUBTRACT", prev("pelt_m_offset"), moved)
     v = prev("pelt_m_velocity")
@@ -234,14 +189,14 @@ def _inertia(t, I, points):
     v = t.vmath("SCALE", t.vmath("SUBTRACT", v, t.vmath("SCALE", o, scale=t.math("MULTIPLY", dt, k))), scale=t.math("DIVIDE", 1.0, denom))
     o = t.vmath("ADD", o, t.vmath("SCALE", v, scale=dt))
     size = t.vmath("LENGTH", o, out="Value")
-    limit = G._named(t, "pelt_m_limit").outputs["Attribute"]
+    limit = named(t, "pelt_m_limit").outputs["Attribute"]
     scale = t.math("DIVIDE", t.math("MINIMUM", size, limit), t.math("MAXIMUM", size, 1e-30))
     o = t.vmath("SCALE", o, scale=scale)
     v = t.vmath("SCALE", v, scale=scale)
-    step = G._store(t, points, "pelt_m_offset", o, "FLOAT_VECTOR", "POINT")
-    step = G._store(t, step, "pelt_m_velocity", v, "FLOAT_VECTOR", "POINT")
-    state = G._switch(t, "GEOMETRY", restart, step, start)
+    step = store(t, points, "pelt_m_offset", o, "FLOAT_VECTOR", "POINT")
+    step = store(t, step, "pelt_m_velocity", v, "FLOAT_VECTOR", "POINT")
+    state = switch(t, "GEOMETRY", restart, step, start)
     # the state (what a bake stores): per surface point its offset, velocity and rest place, nothing else
-    state = G._remove(t, state, ("pelt_m_tip", "pelt_m_limit", "pelt_m_normal", "pelt_m_reach"))
+    state = remove(t, state, ("pelt_m_tip", "pelt_m_limit", "pelt_m_normal", "pelt_m_reach"))
     t.link(state, sim_out.inputs["Geometry"])
     return sim_out.outputs["Geometry"]

@@ -1,8 +1,18 @@
-"""Shared helpers for the Blender tests: numpy views of evaluated meshes, meshes from arrays, small renders."""
+"""Scenes and renders for tests and benchmarks: numpy views of evaluated meshes, meshes from arrays,
+lit stages, the demo's bear built in this process, small renders, and files rendered where Pelt was
+never installed."""
 
+import os
 import sys
+import tempfile
+import time
+
+from pathlib import Path
 
 import numpy as np
+
+EXTENSION_MODULE = "bl_ext.user_default.pelt"
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def evaluated(obj):
@@ -80,21 +90,21 @@ def datablock_names():
             for kind in ("objects", "meshes", "materials", "images", "node_groups")}
 
 
-def render_image(scene, size=64, samples=4, engine="EEVEE", linear=False, fur_shadows=False):
+def render_image(scene, size=64, samples=4, engine="EEVEE", linear=False, fur_shadows=False, shadows=True):
     """Render ``scene`` and return its pixels (size, size, 4), row 0 at the bottom. ``linear``: scene
     linear light from an OpenEXR file (PNG pixels are display-encoded). Fur casts no shadows unless
-    asked: fur shadows cost minutes on a software renderer."""
-    import os
-    import tempfile
+    asked: fur shadows cost minutes on a software renderer. ``shadows=False``: EEVEE draws no shadow
+    maps at all (most of its render time here), for a test that compares EEVEE with itself."""
     import bpy
     import importlib
-    compat = importlib.import_module("bl_ext.user_default.pelt.compat") if "bl_ext.user_default.pelt" in sys.modules else None
+    compat = importlib.import_module(EXTENSION_MODULE + ".compat") if EXTENSION_MODULE in sys.modules else None
     scene.render.resolution_x = scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
     if engine == "EEVEE":
         scene.render.engine = compat.EEVEE if compat else ("BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT")
         scene.eevee.taa_render_samples = samples
         scene.eevee.shadow_resolution_scale = 0.25
+        scene.eevee.use_shadows = shadows
     else:
         scene.render.engine = "CYCLES"
         scene.cycles.samples = samples
@@ -171,9 +181,8 @@ def demo_bear(pelt, *flags):
     """The demo's scene built in this process (scripts/demo.py's own functions): its camera, lights,
     ground and the rigged bear with the default coat. Returns (scene, bear, fur, demo module)."""
     import importlib.util
-    from pathlib import Path
     import bpy
-    spec = importlib.util.spec_from_file_location("pelt_demo", Path(__file__).resolve().parents[1] / "scripts" / "demo.py")
+    spec = importlib.util.spec_from_file_location("pelt_demo", ROOT / "scripts" / "demo.py")
     demo = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(demo)
     args = demo.parse(list(flags))
@@ -185,7 +194,7 @@ def demo_bear(pelt, *flags):
     scene.frame_set(1)
     activate(bear)   # Add Fur grows on every selected mesh: the bear only
     assert bpy.ops.pelt.add_fur(preset=args.preset) == {"FINISHED"}
-    return scene, bear, pelt.addon.fur.coat_of(bear), demo
+    return scene, bear, pelt.addon.coat.owners.coat_of(bear), demo
 
 
 def bare_stage(energy=4.0, sun_rotation=(60.0, 0.0, -30.0), camera=None):
@@ -269,38 +278,33 @@ def one_bone_rig(scene, obj):
     return arm.pose.bones["b"]
 
 
-def read_glb(path):
-    """A binary glTF's JSON and its binary chunk."""
-    import json
-    import struct
-    from pathlib import Path
-    data = Path(path).read_bytes()
-    length, kind = struct.unpack("<II", data[12:20])
-    assert kind == 0x4E4F534A   # "JSON"
-    js = json.loads(data[20:20 + length])
-    rest = data[20 + length:]
-    blob = b""
-    if len(rest) >= 8:
-        size, kind = struct.unpack("<II", rest[:8])
-        assert kind == 0x004E4942   # "BIN"
-        blob = rest[8:8 + size]
-    return js, blob
+def eevee():
+    """EEVEE's engine id on this Blender line."""
+    import bpy
+    return "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
 
 
-def glb_accessor(js, blob, index):
-    """Accessor ``index`` of a glTF as a numpy array (count, components)."""
-    acc = js["accessors"][index]
-    view = js["bufferViews"][acc["bufferView"]]
-    dtype = {5126: np.float32, 5125: np.uint32, 5123: np.uint16, 5121: np.uint8}[acc["componentType"]]
-    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[acc["type"]]
-    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
-    stride = view.get("byteStride", 0) or np.dtype(dtype).itemsize * width
-    raw = np.frombuffer(blob, np.uint8, count=stride * (acc["count"] - 1) + np.dtype(dtype).itemsize * width, offset=start)
-    rows = np.lib.stride_tricks.as_strided(raw, (acc["count"], np.dtype(dtype).itemsize * width), (stride, 1))
-    return np.ascontiguousarray(rows).view(dtype).reshape(acc["count"], width)
-
-
-def from_gltf_axes(v):
-    """glTF's +Y up to Blender's +Z up (the exporter's default conversion)."""
-    v = np.asarray(v)
-    return np.stack([v[:, 0], -v[:, 2], v[:, 1]], axis=1)
+def render(scene, size, samples, engine):
+    """Linear RGBA (OpenEXR), row 0 at the bottom, and the seconds the render took. The scene's own
+    shadow settings stay (render_image turns fur shadows off; this does not)."""
+    import bpy
+    scene.render.resolution_x = scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    scene.render.engine = engine
+    if engine == "CYCLES":
+        scene.cycles.samples = samples
+        scene.cycles.use_denoising = False
+        scene.cycles.device = "CPU"
+    else:
+        scene.eevee.taa_render_samples = samples
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    path = os.path.join(tempfile.mkdtemp(), "r.exr")
+    scene.render.filepath = path
+    t = time.perf_counter()
+    bpy.ops.render.render(write_still=True)
+    seconds = time.perf_counter() - t
+    img = bpy.data.images.load(path)
+    px = np.empty(size * size * 4, np.float32)
+    img.pixels.foreach_get(px)
+    bpy.data.images.remove(img)
+    return px.reshape(size, size, 4), seconds
