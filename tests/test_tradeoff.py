@@ -7,7 +7,7 @@ import csv
 
 import pytest
 
-tradeoff = pytest.importorskip("benchmarks.tradeoff", reason="needs bpy (the benchmark imports it)")
+from benchmarks import tradeoff  # noqa: E402  (imports bpy, as every Blender test here does)
 
 
 @pytest.mark.parametrize("quick", [True, False])
