@@ -56,6 +56,40 @@ def mesh_object(name, verts, faces, edges=()):
     return ob
 
 
+def large_sphere(segments, rings, name="Large"):
+    """A UV sphere of segments x (rings - 1) + 2 vertices, built with foreach_set: the primitive operator
+    takes over a minute for 130 k vertices on this machine, this a fraction of a second."""
+    import bpy
+    lat = np.linspace(0.0, np.pi, rings + 1)[1:-1]
+    lon = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    ring = np.stack(np.broadcast_arrays(np.sin(lat)[:, None] * np.cos(lon), np.sin(lat)[:, None] * np.sin(lon),
+                                        np.cos(lat)[:, None]), -1).reshape(-1, 3)
+    verts = np.concatenate([[(0.0, 0.0, 1.0)], ring, [(0.0, 0.0, -1.0)]]).astype(np.float32)
+    south = len(verts) - 1
+    j = np.arange(segments)
+    k = (j + 1) % segments
+    r = np.arange(rings - 2)[:, None]
+    quads = np.stack([1 + r * segments + j, 1 + r * segments + k, 1 + (r + 1) * segments + k, 1 + (r + 1) * segments + j], -1).reshape(-1, 4)
+    last = 1 + (rings - 2) * segments
+    tris = np.concatenate([np.stack([np.zeros_like(j), 1 + k, 1 + j], -1),
+                           np.stack([np.full_like(j, south), last + j, last + k], -1)])
+    loops = np.concatenate([tris.ravel(), quads.ravel()]).astype(np.int32)
+    sizes = np.concatenate([np.full(len(tris), 3), np.full(len(quads), 4)]).astype(np.int32)
+    me = bpy.data.meshes.new(name)
+    me.vertices.add(len(verts))
+    me.vertices.foreach_set("co", verts.ravel())
+    me.loops.add(len(loops))
+    me.loops.foreach_set("vertex_index", loops)
+    me.polygons.add(len(sizes))
+    me.polygons.foreach_set("loop_start", (np.cumsum(sizes) - sizes).astype(np.int32))
+    me.polygons.foreach_set("loop_total", sizes)
+    me.update(calc_edges=True)
+    me.validate()
+    ob = bpy.data.objects.new(name, me)
+    bpy.context.collection.objects.link(ob)
+    return ob
+
+
 def activate(obj):
     import bpy
     for o in bpy.context.selected_objects:

@@ -146,32 +146,34 @@ def blue_noise(count: int, seed: np.random.SeedSequence) -> np.ndarray:
     period = reach + 1                   # same-phase cells are >= reach cells apart
     g = math.ceil(g / period) * period
     cell = 1.0 / g
-    px = np.full((g, g), np.nan)
-    py = np.full((g, g), np.nan)
+    px = np.full(g * g, np.nan)
+    py = np.full(g * g, np.nan)
     ii, jj = np.meshgrid(np.arange(g), np.arange(g), indexing="ij")
-    offsets = [(di, dj) for di in range(-reach, reach + 1) for dj in range(-reach, reach + 1) if di or dj]
-    phases = [(a, b) for a in range(period) for b in range(period)]
+    di, dj = (np.array(d)[None, :] for d in zip(*[(a, b) for a in range(-reach, reach + 1)
+                                                    for b in range(-reach, reach + 1) if a or b]))
+    phases = []   # each phase's cells (flat) and, per cell, its neighbour cells on the torus
+    for a in range(period):
+        for b in range(period):
+            ci, cj = ii[a::period, b::period].ravel(), jj[a::period, b::period].ravel()
+            phases.append((ci, cj, ci * g + cj, ((ci[:, None] + di) % g) * g + (cj[:, None] + dj) % g))
     r2 = r * r
     for _ in range(10):
-        for a, b in phases:
-            ci, cj = ii[a::period, b::period].ravel(), jj[a::period, b::period].ravel()
-            empty = np.isnan(px[ci, cj])
-            ci, cj = ci[empty], cj[empty]
+        for ci, cj, flat, around in phases:
+            empty = np.isnan(px[flat])
+            ci, cj, flat, near = ci[empty], cj[empty], flat[empty], around[empty]
             if not len(ci):
                 continue
             cx = (ci + placement.random(len(ci))) * cell
             cy = (cj + placement.random(len(ci))) * cell
-            ok = np.ones(len(ci), dtype=bool)
-            for di, dj in offsets:
-                nx = px[(ci + di) % g, (cj + dj) % g]
-                ny = py[(ci + di) % g, (cj + dj) % g]
-                dx = np.abs(cx - nx)
-                dy = np.abs(cy - ny)
-                dx = np.minimum(dx, 1.0 - dx)
-                dy = np.minimum(dy, 1.0 - dy)
-                ok &= ~(dx * dx + dy * dy < r2)   # NaN neighbours compare False: no conflict
-            px[ci[ok], cj[ok]] = cx[ok]
-            py[ci[ok], cj[ok]] = cy[ok]
+            # every neighbour of every candidate at once (candidates x neighbour cells)
+            dx = np.abs(cx[:, None] - px[near])
+            dy = np.abs(cy[:, None] - py[near])
+            dx = np.minimum(dx, 1.0 - dx)
+            dy = np.minimum(dy, 1.0 - dy)
+            ok = ~(dx * dx + dy * dy < r2).any(axis=1)   # NaN neighbours compare False: no conflict
+            px[flat[ok]] = cx[ok]
+            py[flat[ok]] = cy[ok]
+    px, py = px.reshape(g, g), py.reshape(g, g)
     have = ~np.isnan(px)
     pts = np.stack([px[have], py[have]], axis=1)
     if len(pts) >= count:

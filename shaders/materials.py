@@ -365,6 +365,11 @@ def fin_material(name, fin_image, color_brightness, lights, existing=None):
     return mat
 
 
+def set_fin_brightness(mat, color_brightness):
+    """A fin material's mean strand brightness, set in place (a rebake with another seed changes it)."""
+    mat.node_tree.nodes["Pelt Fur Shading"].inputs["Brightness"].default_value = color_brightness
+
+
 def curves_material(name, lights, brightness_attribute="pelt_brightness", existing=None):
     """Hair curves shaded as the coat is (the same diffuse, sheen lookup and look settings), each strand
     lit along its own tangent and opaque: the reference the shells approximate measures geometry, not

@@ -16,7 +16,9 @@ class Tree:
         n.location = (self._x, 0)
         self._x += 180
         for k, v in props.items():
-            setattr(n, k, v)
+            # every property set updates the whole tree (a cost that grows with it): skip the defaults
+            if getattr(n, k) != v:
+                setattr(n, k, v)
         for k, v in (inputs or {}).items():
             self.set(n.inputs[k], v)
         return n

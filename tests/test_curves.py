@@ -255,7 +255,7 @@ def test_both_engines_render_the_curves_with_the_coats_shading(engine, blender):
     fur.hide_render = s.hide_render = True                       # the curves alone
     obj.visible_shadow = False
     scene.render.film_transparent = True
-    samples = 4 if engine == "EEVEE" else 8
+    samples = 1 if engine == "EEVEE" else 8   # opaque strands: one EEVEE sample shows them and their sheen
     lit = render_image(scene, size=64, samples=samples, engine=engine, linear=True, shadows=False)
     assert np.isfinite(lit).all()
     print(f"{engine}: mean coverage of the image {lit[..., 3].mean():.3f}")

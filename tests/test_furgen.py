@@ -395,6 +395,21 @@ def test_presets_all_generate():
         assert tex.shells[0, ..., 3].mean() > 0, name
 
 
+# sha256 of the bear's and the shaggy preset's shells, fin, colour map and lookup texture at seed 0, as
+# generated on 2026-12-17 (numpy 1.26): a faster FurGen must give the very same bytes.
+PINNED = {"bear": "fe53a4bd38ee1a48", "shaggy": "28150cc987d6d9d8"}
+
+
+@pytest.mark.parametrize("name", sorted(PINNED))
+def test_the_presets_textures_stay_byte_identical(name):
+    import hashlib
+    tex = furgen.generate(furgen.PRESETS[name], rng=0)
+    digest = hashlib.sha256()
+    for a in (tex.shells, tex.fin, tex.color, tex.lut):
+        digest.update(np.ascontiguousarray(a).tobytes())
+    assert digest.hexdigest()[:16] == PINNED[name]
+
+
 def test_cli_reproduces_byte_identical_images(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     base = [sys.executable, "-m", "furgen", "--preset", "velvet", "--resolution", "32", "--shells", "3", "--seed", "9"]

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from devtools.scenes import RENDER_WITHOUT_PELT, RenderCounts, activate, attribute, black_world, datablock_names, evaluated, mesh_object, one_bone_rig, positions, scaled_shape_key, sphere
+from devtools.scenes import large_sphere, RENDER_WITHOUT_PELT, RenderCounts, activate, attribute, black_world, datablock_names, evaluated, mesh_object, one_bone_rig, positions, scaled_shape_key, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
@@ -688,7 +688,8 @@ def test_bad_targets_report_and_change_nothing(what):
 
 def test_oversized_coat_refused_with_estimate():
     import bpy
-    s = sphere(512, 256)   # 130 k vertices: 256 shells make 33 M
+    s = large_sphere(512, 256)   # 130 k vertices: 256 shells make 33 M
+    assert len(s.data.vertices) == 130_562
     activate(s)
     before = datablock_names()
     with pytest.raises(RuntimeError, match=r"about [\d,]+ vertices"):

@@ -599,7 +599,7 @@ def test_eevee_and_cycles_agree_in_linear_light():
     skin_material(s)
     scene.render.film_transparent = True
     fur.pelt.height = 0.2
-    eevee = render_image(scene, size=64, samples=16, linear=True)
+    eevee = render_image(scene, size=64, samples=8, linear=True)
     cycles = render_image(scene, size=64, samples=64, engine="CYCLES", linear=True)
     fur.hide_render = True
     body = render_image(scene, size=64, samples=1, engine="CYCLES", linear=True)[..., 3] > 0.5
@@ -634,7 +634,7 @@ def test_fewer_shells_keep_the_coats_coverage(engine):
     black_world(scene)
     # white fur on black skin under a uniform white sky: the image is the fur's coverage
     scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
-    size, samples = 64, (8 if engine == "EEVEE" else 24)
+    size, samples = 64, (2 if engine == "EEVEE" else 24)
     full = metrics.luminance(render_image(scene, size=size, samples=samples, engine=engine, linear=True, shadows=False)[..., :3])
     fur.pelt.render_shells = fur.pelt.viewport_shells = 4
     few = metrics.luminance(render_image(scene, size=size, samples=samples, engine=engine, linear=True, shadows=False)[..., :3])

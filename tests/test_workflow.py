@@ -6,6 +6,7 @@ import time
 import numpy as np
 import pytest
 
+import attributes as A
 from devtools.scenes import activate, attribute, evaluated, mesh_object, positions, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
@@ -193,6 +194,32 @@ def test_only_the_work_a_change_needs_is_redone_with_two_coats_sharing():
     O.WORK.clear()
     BU.build(__import__("bpy").context, fb)        # nothing changed since: nothing is redone
     assert O.WORK["textures"] == O.WORK["lut"] == O.WORK["materials"] == 0
+
+
+def test_a_new_seed_updates_the_slice_depths_in_place_as_a_full_rebuild_would():
+    # Another seed changes the textures in place and, with them, each slice's share of the coat's
+    # optical depth and the fins' mean brightness. Only those numbers change, in the wrapper group and
+    # the fin material: no material is rebuilt, and the shells' fills and the fins' brightness are
+    # what a forced rebuild of everything gives.
+    import bpy
+    fur = add_fur(sphere(8, 4), shells=12, auto_shells=False)
+    fur.pelt.render_shells = fur.pelt.viewport_shells = 3   # each shell stands for 4 slices: fills > 0
+    L.flush()
+    fills = lambda: attribute(evaluated(fur), A.FILL).copy()   # noqa: E731
+    brightness = lambda: fur.pelt.fin_material.node_tree.nodes["Pelt Fur Shading"].inputs["Brightness"].default_value  # noqa: E731
+    first, mats, depths, lit = fills(), O.materials_of(fur), fur.pelt.slice_depths, brightness()
+    O.WORK.clear()
+    fur.pelt.seed = 11
+    L.flush()
+    assert O.WORK["textures"] == 1 and O.WORK["materials"] == 0 and O.materials_of(fur) == mats
+    assert fur.pelt.slice_depths != depths and not np.array_equal(fills(), first) and brightness() != lit
+    in_place, lit = fills(), brightness()
+    activate(fur)
+    assert bpy.ops.pelt.bake_textures() == {"FINISHED"}
+    L.flush()
+    assert O.WORK["materials"] == 1
+    np.testing.assert_array_equal(fills(), in_place)
+    assert brightness() == lit
 
 
 @pytest.mark.parametrize("how", ["save", "render"])
@@ -440,14 +467,15 @@ def test_add_then_remove_leaves_every_collection_and_the_presets_as_they_were():
     assert everything() == before and P.user_presets() == presets
 
 
-def test_add_twice_and_rebake_ten_times_makes_no_copies():
+def test_add_twice_and_rebake_three_times_makes_no_copies():
+    # a name that collides once collides every time: three forced rebakes show it as ten did
     import bpy
     s = sphere(8, 4, name="Twice")
     add_fur(s)
     add_fur(s, seed=2)
     fur = O.coat_of(s)
     activate(fur)
-    for seed in range(10):
+    for seed in range(3):
         fur.pelt.seed = seed
         L.flush()
         assert bpy.ops.pelt.bake_textures() == {"FINISHED"}

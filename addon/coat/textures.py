@@ -11,7 +11,7 @@ import numpy as np
 from ... import furgen
 from ...shaders import materials as M
 from .. import images as B
-from ..geometry.wrapper import wrapper_group
+from ..geometry.wrapper import set_depths, wrapper_group
 from ..images import ROLE
 from . import sync
 from .owners import WORK, datablock_name, drop_orphans, holders, label, materials_of, owned, shared, textures_of, uid
@@ -140,12 +140,13 @@ def refresh_lights(scene, furs):
 # --- materials and the wrapper group ------------------------------------------------------------------
 
 def material_key(fur) -> str:
-    """What the materials and the wrapper group are built from: the images and lights they point to,
-    and the slices and their depths."""
+    """What the materials and the wrapper group are built from: the images and lights they point to and
+    the slices, then (after a colon) what a rebake with another seed changes and is set in place: the
+    slices' depths in the wrapper and the fins' brightness."""
     s = fur.pelt
     items = [r.image for r in s.shell_images] + [s.fin_image, s.color_image, s.lights]
-    return digest({"ids": [None if x is None else uid(x) for x in items], "slices": baked_slices(fur),
-                   "depths": s.slice_depths, "fin": round(s.fin_brightness, 6)})
+    built = digest({"ids": [None if x is None else uid(x) for x in items], "slices": baked_slices(fur)})
+    return f"{built}:{digest([s.slice_depths, round(s.fin_brightness, 6)])}"
 
 
 def _materials_current(fur, key) -> bool:
@@ -162,6 +163,12 @@ def build_materials(fur):
     s = fur.pelt
     key = material_key(fur)
     if _materials_current(fur, key):
+        return
+    if (_materials_current(fur, s.material_key) and s.material_key.split(":")[0] == key.split(":")[0]
+            and not shared(fur, s.wrapper) and not shared(fur, s.fin_material)):
+        set_depths(s.wrapper, baked_slices(fur), depths(fur))   # only these numbers changed (a new seed)
+        M.set_fin_brightness(s.fin_material, s.fin_brightness)
+        s.material_key = key
         return
     WORK["materials"] += 1
     shells = [r.image for r in s.shell_images]

@@ -13,6 +13,24 @@ from .core import around_core
 from .nodes import named, remove, sample, store, switch, table
 
 WRAPPER_TAG = "pelt_wrapper_slices"
+DEPTHS_LABEL = "Pelt slice depths"
+
+
+def _running_depth(slices: int, depths) -> list:
+    """The cumulative share of the coat's mean optical depth below each slice (slices + 1 values; even
+    shares when the depths are unknown)."""
+    running = np.concatenate([[0.0], np.cumsum(depths)]) if len(depths) == slices else np.arange(slices + 1, dtype=float)
+    return (running / max(float(running[-1]), 1e-12)).tolist()
+
+
+def set_depths(tree, slices: int, depths) -> None:
+    """Put new slice depths into a built wrapper group in place (a rebake with another seed changes
+    only these numbers: nothing is rebuilt)."""
+    running = _running_depth(slices, depths)
+    for node in tree.nodes:
+        if node.label == DEPTHS_LABEL:
+            for i, v in enumerate(running):
+                node.inputs[i + 1].default_value = float(v)
 
 
 def wrapper_group(name: str, shell_materials, fin_material, slices: int, depths=(), existing=None):
@@ -66,11 +84,12 @@ def wrapper_group(name: str, shell_materials, fin_material, slices: int, depths=
     sigma = named(t, "pelt_slice", "INT").outputs["Attribute"]
     sigma_below = below("pelt_slice", "INT", -1)
     # cumulative share of the coat's mean optical depth: cum[j + 1] = share of slices 0 … j
-    running = np.concatenate([[0.0], np.cumsum(depths)]) if len(depths) == slices else np.arange(slices + 1, dtype=float)
-    running = (running / max(float(running[-1]), 1e-12)).tolist()
+    running = _running_depth(slices, depths)
 
     def cum_at(index_socket):
-        return table(t, running, index_socket, "FLOAT")
+        socket = table(t, running, index_socket, "FLOAT")
+        socket.node.label = DEPTHS_LABEL
+        return socket
 
     run_start = cum_at(t.math("ADD", sigma_below, 1.0))
     others = t.math("SUBTRACT", cum_at(sigma), run_start)                  # slices below + 1 … sigma - 1
