@@ -2,6 +2,7 @@
 extremes, stable topology, and datablock hygiene with explicit ownership."""
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -47,6 +48,49 @@ def surface_frame(obj):
     n = np.empty(len(base.vertices) * 3, np.float32)
     base.vertex_normals.foreach_get("vector", n)
     return positions(base).copy(), n.reshape(-1, 3).copy(), base
+
+
+def structure(tree):
+    """A node group's nodes (type and settings) and links, independent of names and order."""
+    def settings(n):
+        keep = ("operation", "data_type", "domain", "mode", "transform_space", "use_clamp", "label")
+        inputs = tuple(repr(getattr(i, "default_value", None)) for i in n.inputs if not i.is_linked and hasattr(i, "default_value"))
+        return (n.bl_idname, tuple(str(getattr(n, k, "")) for k in keep), inputs)
+    nodes = sorted(settings(n) for n in tree.nodes)
+    links = sorted((settings(l.from_node), l.from_socket.identifier, settings(l.to_node), l.to_socket.identifier) for l in tree.links)
+    face = [(i.name, i.in_out, i.socket_type) for i in tree.interface.items_tree if i.item_type == "SOCKET"]
+    return nodes, links, face
+
+
+def test_a_new_files_core_group_is_appended_from_the_cache_and_equals_a_built_one(blender):
+    # The shared core group is built once, kept in the user folder, and appended in every later file;
+    # the appended group is the built one, node for node, and a change to its builder's source (its
+    # digest) builds it again instead of appending a stale copy.
+    import bpy
+    core = blender.addon.geometry.core
+    built = structure(core.core_group(use_cache=False))
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    core.core_group()                                    # built, and kept
+    key = core.cache.source_digest(*core.CORE_SOURCES)
+    kept = [p for p in os.listdir(bpy.utils.extension_path_user(blender.addon.package.ROOT_PACKAGE, path="cache"))
+            if p.startswith(core.CORE_NAME)]
+    assert len(kept) == 1 and key in kept[0], kept
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    appended = core.core_group()
+    assert appended.get(core.CORE_TAG) == core.CORE_VERSION and structure(appended) == built
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    made = []
+    original = core._build_core
+    core._build_core = lambda t: (made.append(1), original(t))
+    real_digest = core.cache.source_digest
+    try:
+        core.core_group()
+        assert made == []                                # appended: nothing built
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        core.cache.source_digest = lambda *paths: "changed-source"
+        assert structure(core.core_group()) == built and made == [1]   # another source: built again
+    finally:
+        core._build_core, core.cache.source_digest = original, real_digest
 
 
 def test_shells_sit_at_slice_heights_leaning_along_the_hair():

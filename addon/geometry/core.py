@@ -8,7 +8,7 @@ import bpy
 
 from ... import attributes as A
 from ...shaders.nodetree import Tree
-from . import inputs as GI
+from . import cache, inputs as GI
 from .nodes import delete, named, on_domain, remove, sample, store, switch, xy
 
 CORE_NAME = "Pelt Coat"
@@ -25,17 +25,31 @@ def find_core():
     return next((g for g in bpy.data.node_groups if g.bl_idname == "GeometryNodeTree" and CORE_TAG in g), None)
 
 
-def core_group():
-    """The shared group: the prepared skin, the fins and the shell count. Built once per file (and
-    rebuilt in place when CORE_VERSION changes)."""
+# what builds the core group: a change to any of them rebuilds the cached copy
+CORE_SOURCES = ("addon/geometry/core.py", "addon/geometry/nodes.py", "addon/geometry/inputs.py",
+                "shaders/nodetree.py", "attributes.py", "settings.py")
+
+
+def core_group(use_cache=True):
+    """The shared group: the prepared skin, the fins and the shell count. Once per file: appended from
+    the user folder's cache when it holds this very build, else built (and cached); rebuilt in place
+    when a file's group is from another CORE_VERSION."""
     tree = find_core()
     if tree is not None and tree[CORE_TAG] == CORE_VERSION:
         return tree
-    if tree is None:
+    key = cache.source_digest(*CORE_SOURCES)
+    if tree is None and use_cache:
+        cached = cache.load(CORE_NAME, CORE_TAG, CORE_VERSION, key)
+        if cached is not None:
+            return cached
+    fresh = tree is None
+    if fresh:
         tree = bpy.data.node_groups.new(CORE_NAME, "GeometryNodeTree")
     GI.declare(tree, outputs=CORE_OUTPUTS)
     _build_core(Tree(tree))
     tree[CORE_TAG] = CORE_VERSION
+    if fresh and use_cache:
+        cache.save(tree, CORE_NAME, key)
     return tree
 
 
