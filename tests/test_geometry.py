@@ -78,6 +78,7 @@ def test_a_new_files_core_group_is_appended_from_the_cache_and_equals_a_built_on
     bpy.ops.wm.read_factory_settings(use_empty=True)
     appended = core.core_group()
     assert appended.get(core.CORE_TAG) == core.CORE_VERSION and structure(appended) == built
+    assert not bpy.data.libraries                        # the file does not point to the cache
     bpy.ops.wm.read_factory_settings(use_empty=True)
     made = []
     original = core._build_core

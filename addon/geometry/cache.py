@@ -47,6 +47,10 @@ def load(name: str, tag: str, version: int, key: str):
             target.node_groups = [n for n in source.node_groups if n == name]
     except (OSError, RuntimeError):
         return None
+    # Blender keeps the source file as a Library datablock after an append (for reuse on a later
+    # append); the group is local, and a user's file must not point to the cache
+    for lib in [lib for lib in bpy.data.libraries if os.path.normpath(bpy.path.abspath(lib.filepath)) == os.path.normpath(path)]:
+        bpy.data.libraries.remove(lib)
     groups = [g for g in target.node_groups if g is not None]
     tree = next((g for g in groups if g.get(tag) == version), None)
     for g in groups:
