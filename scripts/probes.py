@@ -302,7 +302,7 @@ PROBES = [
     Probe("export bakes the coat's own proxy", "addon/coat/baking.py",
           "    copy.pelt.shadow_proxy = copy.pelt.shadow_material = None   # the coat's own proxy stays where it is\n", "",
           ("tests/test_shadows.py::test_bake_keeps_the_proxy_as_a_mesh_and_export_leaves_it_alone",)),
-    Probe("culling keeps the back, drops the front", "addon/geometry/core.py",
+    Probe("culling keeps the back and drops the front", "addon/geometry/core.py",
           "    facing = t.math(\"GREATER_THAN\", t.vmath(\"DOT_PRODUCT\", normal, view, out=\"Value\")",
           "    facing = t.math(\"LESS_THAN\", t.vmath(\"DOT_PRODUCT\", normal, view, out=\"Value\")",
           ("tests/test_shadows.py::test_camera_culling_keeps_every_face_the_camera_can_see",
@@ -434,7 +434,7 @@ PROBES = [
           "t.math(\"MULTIPLY\", t.math(\"SUBTRACT\", 1.0, I[\"Sheen Shadowing\"]), 1.0 / math.pi)",
           "t.math(\"MULTIPLY\", t.math(\"GREATER_THAN\", 0.5, I[\"Sheen Shadowing\"]), 1.0 / math.pi)",
           ("tests/test_materials.py::test_sheen_obeys_shadows[CYCLES]",)),
-    Probe("shells fade by the angle, not its sine", "shaders/materials.py",
+    Probe("shells fade by the angle and not its sine", "shaders/materials.py",
           "    shell_fade = t.math(\"DIVIDE\", facing, t.math(\"MAXIMUM\", t.math(\"SINE\", I[\"Shell Fade Angle\"]), 1e-4), clamp=True)",
           "    shell_fade = t.math(\"DIVIDE\", facing, t.math(\"MAXIMUM\", I[\"Shell Fade Angle\"], 1e-4), clamp=True)",
           ("tests/test_materials.py::test_shells_and_fins_fade_by_their_angles_and_the_density_mask_thins_them",)),
@@ -446,7 +446,7 @@ PROBES = [
           "    alpha = t.math(\"MULTIPLY\", t.math(\"MULTIPLY\", I[\"Coverage\"], fade.outputs[\"Result\"]), I[\"Density\"], clamp=True)",
           "    alpha = t.math(\"MULTIPLY\", t.math(\"MULTIPLY\", I[\"Coverage\"], fade.outputs[\"Result\"]), 1.0, clamp=True)",
           ("tests/test_materials.py::test_shells_and_fins_fade_by_their_angles_and_the_density_mask_thins_them",)),
-    Probe("density mask only cuts, never thins", "addon/geometry/core.py",
+    Probe("density mask only cuts and never thins", "addon/geometry/core.py",
           "    geo = store(t, geo, A.DENSITY, density, \"FLOAT\", \"POINT\")",
           "    geo = store(t, geo, A.DENSITY, t.math(\"GREATER_THAN\", density, 0.0), \"FLOAT\", \"POINT\")",
           ("tests/test_geometry.py::test_the_density_mask_reaches_every_shell_and_fin_vertex_as_its_value",)),
@@ -523,6 +523,7 @@ def run_probe(probe: Probe) -> tuple[str, float]:
 
 def main(argv):
     argv = [n.strip() for a in argv for n in a.split(",") if n.strip()]   # names, or one comma-separated list (make PROBES=)
+    assert not [p.name for p in PROBES if "," in p.name], "a probe's name must not hold a comma (make PROBES= splits on them)"
     chosen = [p for p in PROBES if not argv or p.name in argv]
     if argv and len(chosen) != len(argv):
         print(f"probes: unknown names; have {[p.name for p in PROBES]}", file=sys.stderr)
