@@ -360,7 +360,7 @@ def fin_material(name, fin_image, color_brightness, lights, existing=None):
     weight = t.math("ADD", weight, t.math("LESS_THAN", weight, 1e-6))
     clear = t.math("MAXIMUM", t.math("SUBTRACT", 1.0, tex.outputs["Alpha"]), 1e-4)
     t.link(t.math("SUBTRACT", 1.0, t.math("POWER", clear, weight), clamp=True), shade.inputs["Coverage"])
-    shade.inputs["Brightness"].default_value = color_brightness
+    set_fin_brightness(mat, color_brightness)
     shade.inputs["Is Fin"].default_value = 1.0
     return mat
 

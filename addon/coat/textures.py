@@ -149,10 +149,11 @@ def material_key(fur) -> str:
     return f"{built}:{digest([s.slice_depths, round(s.fin_brightness, 6)])}"
 
 
-def _materials_current(fur, key) -> bool:
+def _materials_whole(fur) -> bool:
+    """The coat has its materials and wrapper group, and its modifier uses the wrapper."""
     s = fur.pelt
     mod = fur.modifiers.get("Pelt")
-    return (s.material_key == key and s.wrapper is not None and s.fin_material is not None and mod is not None
+    return (s.wrapper is not None and s.fin_material is not None and mod is not None
             and mod.node_group == s.wrapper and len(s.shell_materials) == len(s.shell_images)
             and all(r.material is not None for r in s.shell_materials))
 
@@ -162,9 +163,10 @@ def build_materials(fur):
     that has the very same images, lights and look)."""
     s = fur.pelt
     key = material_key(fur)
-    if _materials_current(fur, key):
+    whole = _materials_whole(fur)
+    if whole and s.material_key == key:
         return
-    if (_materials_current(fur, s.material_key) and s.material_key.split(":")[0] == key.split(":")[0]
+    if (whole and s.material_key.split(":")[0] == key.split(":")[0]
             and not shared(fur, s.wrapper) and not shared(fur, s.fin_material)):
         set_depths(s.wrapper, baked_slices(fur), depths(fur))   # only these numbers changed (a new seed)
         M.set_fin_brightness(s.fin_material, s.fin_brightness)

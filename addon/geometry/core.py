@@ -37,18 +37,18 @@ def core_group(use_cache=True):
     tree = find_core()
     if tree is not None and tree[CORE_TAG] == CORE_VERSION:
         return tree
-    key = cache.source_digest(*CORE_SOURCES)
-    if tree is None and use_cache:
-        cached = cache.load(CORE_NAME, CORE_TAG, CORE_VERSION, key)
-        if cached is not None:
-            return cached
-    fresh = tree is None
-    if fresh:
+    via_cache = tree is None and use_cache   # a file's old group is rebuilt in place, never cached
+    if via_cache:
+        key = cache.source_digest(*CORE_SOURCES)
+        loaded = cache.load(CORE_NAME, CORE_TAG, CORE_VERSION, key)
+        if loaded is not None:
+            return loaded
+    if tree is None:
         tree = bpy.data.node_groups.new(CORE_NAME, "GeometryNodeTree")
     GI.declare(tree, outputs=CORE_OUTPUTS)
     _build_core(Tree(tree))
     tree[CORE_TAG] = CORE_VERSION
-    if fresh and use_cache:
+    if via_cache:
         cache.save(tree, CORE_NAME, key)
     return tree
 
