@@ -124,6 +124,14 @@ def datablock_names():
             for kind in ("objects", "meshes", "materials", "images", "node_groups")}
 
 
+def small_world_probe(scene):
+    """EEVEE bakes the world into a light probe before every render; at the default 1024 px that is
+    about 2 of the 3-5 s each tiny render takes on a software renderer. The test worlds are flat colours,
+    which a 128 px probe holds exactly."""
+    if scene.world is not None:
+        scene.world.probe_resolution = "128"
+
+
 def render_image(scene, size=64, samples=4, engine="EEVEE", linear=False, fur_shadows=False, shadows=True):
     """Render ``scene`` and return its pixels (size, size, 4), row 0 at the bottom. ``linear``: scene
     linear light from an OpenEXR file (PNG pixels are display-encoded). Fur casts no shadows unless
@@ -139,6 +147,7 @@ def render_image(scene, size=64, samples=4, engine="EEVEE", linear=False, fur_sh
         scene.eevee.taa_render_samples = samples
         scene.eevee.shadow_resolution_scale = 0.25
         scene.eevee.use_shadows = shadows
+        small_world_probe(scene)
     else:
         scene.render.engine = "CYCLES"
         scene.cycles.samples = samples
@@ -331,6 +340,7 @@ def render(scene, size, samples, engine):
         scene.cycles.device = "CPU"
     else:
         scene.eevee.taa_render_samples = samples
+        small_world_probe(scene)
     scene.render.image_settings.file_format = "OPEN_EXR"
     path = os.path.join(tempfile.mkdtemp(), "r.exr")
     scene.render.filepath = path

@@ -237,6 +237,7 @@ def stage(args, pelt):
         r.engine = pelt.compat.EEVEE
         scene.eevee.taa_render_samples = args.samples
         scene.eevee.shadow_resolution_scale = 0.5
+        world.probe_resolution = "128"   # the world is one colour: a small probe holds it, and saves ~2 s a frame
     else:
         r.engine = "CYCLES"
         scene.cycles.samples = args.samples

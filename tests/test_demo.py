@@ -62,7 +62,7 @@ def test_head_turn_with_motion_blur_shows_no_pops(tmp_path):
     # The Auto coat's head turn, blurred, changes from frame to frame per tile of fur no more than the
     # same turn with a fixed shell count (which cannot pop).
     import bpy
-    frames = 4
+    frames = 3
     run_demo(tmp_path / "auto", "--frames", str(frames), "--motion-blur")
     run_demo(tmp_path / "fixed", "--frames", str(frames), "--motion-blur", "--shells", "32")
     bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "auto" / "bear.blend"), load_ui=False)

@@ -88,8 +88,15 @@ def test_a_new_files_core_group_is_appended_from_the_cache_and_equals_a_built_on
         core.core_group()
         assert made == []                                # appended: nothing built
         bpy.ops.wm.read_factory_settings(use_empty=True)
+        folder = bpy.utils.extension_path_user(blender.addon.package.ROOT_PACKAGE, path="cache")
+        other_blender = os.path.join(folder, f"{core.CORE_NAME}-4.2.0-{key}.blend")   # another Blender's build
+        with open(other_blender, "wb") as f:
+            f.write(b"not read here")
         core.cache.source_digest = lambda *paths: "changed-source"
         assert structure(core.core_group()) == built and made == [1]   # another source: built again
+        # the new build replaces this Blender's old one and leaves the other Blender's alone
+        kept = sorted(p for p in os.listdir(folder) if p.startswith(core.CORE_NAME))
+        assert kept == sorted([os.path.basename(other_blender), f"{core.cache._prefix(core.CORE_NAME)}changed-source.blend"]), kept
     finally:
         core._build_core, core.cache.source_digest = original, real_digest
 

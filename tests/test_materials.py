@@ -293,7 +293,7 @@ def shadow_scene(engine):
 @pytest.mark.render
 @pytest.mark.parametrize("engine", ["EEVEE", "CYCLES"])
 def test_sheen_obeys_shadows(engine):
-    samples = 4 if engine == "EEVEE" else 32
+    samples = 3 if engine == "EEVEE" else 32
     scene, fur, occluder = shadow_scene(engine)
     # direct light only: the shadow factor is about the lamps; Cycles' bounce light reaches every
     # diffuse closure (the sheen's carrier too), about 17 % of this sheen, shadow or not

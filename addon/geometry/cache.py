@@ -27,13 +27,17 @@ def source_digest(*relative_paths: str) -> str:
     return h.hexdigest()[:16]
 
 
+def _prefix(name: str) -> str:
+    """The start of every cached file of ``name`` for this Blender version."""
+    return f"{name}-{'.'.join(map(str, bpy.app.version))}-"
+
+
 def _path(name: str, key: str):
     try:
         folder = bpy.utils.extension_path_user(ROOT_PACKAGE, path="cache", create=True)
     except (ValueError, OSError, RuntimeError):
         return None
-    version = ".".join(map(str, bpy.app.version))
-    return os.path.join(folder, f"{name}-{version}-{key}.blend")
+    return os.path.join(folder, f"{_prefix(name)}{key}.blend")
 
 
 def load(name: str, tag: str, version: int, key: str):
@@ -68,7 +72,8 @@ def save(tree, name: str, key: str) -> None:
     try:
         bpy.data.libraries.write(partial, {tree}, compress=True)
         os.replace(partial, path)
-        for old in Path(path).parent.glob(f"{name}-*.blend"):   # builds of other versions or sources
+        # older builds for this Blender: another Blender sharing the folder keeps its own
+        for old in Path(path).parent.glob(f"{_prefix(name)}*.blend"):
             if str(old) != path:
                 old.unlink()
     except (OSError, RuntimeError):
