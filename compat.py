@@ -11,6 +11,14 @@ def is_eevee(engine: str) -> bool:
     return engine in ("BLENDER_EEVEE", "BLENDER_EEVEE_NEXT")
 
 
+def keep_shading_normal(material) -> None:
+    """Cycles bends a shading normal that would reflect the view below the surface towards the surface's
+    own normal ("Bump Map Correction"); a fin's normal (the skin's) lies in its card, so it must stay."""
+    cycles = getattr(material, "cycles", None)
+    if cycles is not None and hasattr(cycles, "use_bump_map_correction"):
+        cycles.use_bump_map_correction = False
+
+
 def set_dithered(material) -> None:
     """Dithered transparency with transparent shadows (4.2+ keeps the old blend_method only as an alias)."""
     material.surface_render_method = "DITHERED"

@@ -11,13 +11,14 @@ from .coat.owners import all_coats, coats
 
 @persistent
 def pelt_depsgraph_changed(scene, depsgraph):
-    """Lights added or removed: refresh the sheen. The camera or a surface moved or reshaped: the shots'
+    """Lights added or removed, or another world image: refresh the sheen. The camera or a surface moved or reshaped: the shots'
     stable counts are stale (re-measured before the next render or save, not now: frame changes do
     not come here, only edits do). A changed frame range or scene camera shows in the shot's signature."""
     furs = coats(scene)
     if not furs:
         return
-    if depsgraph.id_type_updated("OBJECT"):
+    # lights added or removed, or the world's environment changed (its key is cheap: no pixels read)
+    if any(depsgraph.id_type_updated(kind) for kind in ("OBJECT", "WORLD", "SCENE", "IMAGE")):
         textures.refresh_lights(scene, furs)
     watched = set()
     if scene.camera is not None:

@@ -275,6 +275,134 @@ def skin_sphere(segments=32, rings=16, colour=None):
     return s
 
 
+def shade_stage(pelt, fins=True, shells=16):
+    """Issue 24's scene, which no other test tuned: a smooth UV sphere (48 x 24) with the bear coat at
+    ``shells`` fixed shells, made before any light; then a sun 60 degrees down (energy 5), a dim world
+    (0.02) and a 1.8-unit plane, hidden from the camera, whose shadow covers the left third of the
+    sphere. Returns (scene, sphere, coat, sun, occluder); the occluder starts hidden from renders."""
+    import math
+    import bpy
+    from mathutils import Vector
+    scene = bpy.context.scene
+    for o in list(bpy.data.objects):
+        if o.type in ("MESH", "LIGHT"):
+            bpy.data.objects.remove(o)
+    scene.camera.location, scene.camera.rotation_euler = (0.0, -4.0, 0.0), (math.pi / 2, 0.0, 0.0)
+    scene.camera.data.lens = 50
+    skin = skin_sphere(48, 24, colour=(0.035, 0.022, 0.014))
+    bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=shells, auto_shells=False, fins=fins)
+    fur = pelt.addon.coat.owners.coat_of(skin)
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    scene.collection.objects.link(sun)
+    sun.data.energy = 5.0
+    sun.data.angle = math.radians(1.0)
+    # light travels along the sun's -Z: tilted 30 degrees off straight down (60 down from the horizon),
+    # from the camera's side and the right
+    sun.rotation_euler = (math.radians(30.0), 0.0, math.radians(30.0))
+    black_world(scene)
+    for node in scene.world.node_tree.nodes if scene.world.node_tree else ():
+        if node.bl_idname == "ShaderNodeBackground":
+            node.inputs["Color"].default_value = (0.02, 0.02, 0.02, 1.0)
+    scene.world.color = (0.02, 0.02, 0.02)
+    # the plane square to the light, between it and the sphere's left third (x < -1/3)
+    toward_light = sun.rotation_euler.to_matrix() @ Vector((0.0, 0.0, 1.0))
+    bpy.ops.mesh.primitive_plane_add(size=1.8)
+    occluder = bpy.context.active_object
+    occluder.name = "Occluder"
+    occluder.rotation_euler = sun.rotation_euler
+    right_edge = sun.rotation_euler.to_matrix() @ Vector((1.0, 0.0, 0.0))
+    occluder.location = Vector((-1.0 / 3.0, 0.0, 0.0)) - 0.9 * right_edge + 1.6 * toward_light
+    occluder.visible_camera = False
+    occluder.hide_render = True
+    scene.render.film_transparent = True
+    return scene, skin, fur, sun, occluder
+
+
+def fins_only(pelt, fur):
+    """Draw only ``fur``'s fins: its shell materials output nothing but transparency."""
+    for mat in pelt.addon.coat.owners.materials_of(fur)[:-1]:
+        tree = mat.node_tree
+        clear = tree.nodes.new("ShaderNodeBsdfTransparent")
+        for out in [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]:
+            tree.links.new(clear.outputs[0], out.inputs["Surface"])
+
+
+def hdri_world(scene, name="city", strength=1.0, turn_degrees=0.0):
+    """The world lit by one of the HDRIs that ship with Blender (datafiles/studiolights/world/NAME.exr),
+    turned about Z by a Mapping node. Returns the image's path."""
+    import math
+    import bpy
+    path = os.path.join(bpy.utils.system_resource("DATAFILES", path="studiolights/world"), f"{name}.exr")
+    world = scene.world or bpy.data.worlds.new("World")
+    scene.world = world
+    if world.node_tree is None:
+        world.use_nodes = True
+    tree = world.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputWorld")
+    background = tree.nodes.new("ShaderNodeBackground")
+    background.inputs["Strength"].default_value = strength
+    texture = tree.nodes.new("ShaderNodeTexEnvironment")
+    texture.image = bpy.data.images.load(path, check_existing=True)
+    mapping = tree.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(turn_degrees))
+    coords = tree.nodes.new("ShaderNodeTexCoord")
+    tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+    tree.links.new(mapping.outputs["Vector"], texture.inputs["Vector"])
+    tree.links.new(texture.outputs["Color"], background.inputs["Color"])
+    tree.links.new(background.outputs["Background"], out.inputs["Surface"])
+    return path
+
+
+def principled_hair(obj, colour):
+    """``obj`` (hair curves) shaded by Blender's Principled Hair BSDF (Chiang), coloured directly."""
+    import bpy
+    mat = bpy.data.materials.new("Principled Hair")
+    mat.use_nodes = True
+    tree = mat.node_tree
+    tree.nodes.clear()
+    hair = tree.nodes.new("ShaderNodeBsdfHairPrincipled")
+    if hasattr(hair, "model"):
+        hair.model = "CHIANG"
+    hair.parametrization = "COLOR"
+    hair.inputs["Color"].default_value = (*colour, 1.0)
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    tree.links.new(hair.outputs[0], out.inputs["Surface"])
+    obj.data.materials.clear()
+    obj.data.materials.append(mat)
+    return mat
+
+
+def sphere_normals(scene, size, radius=1.0):
+    """For each pixel of a ``size`` render (row 0 at the bottom), the normal where its camera ray meets
+    the sphere of ``radius`` at the origin (NaN where it misses)."""
+    cam = scene.camera
+    frame = [cam.matrix_world @ c for c in cam.data.view_frame(scene=scene)]   # tr, br, bl, tl
+    tr, br, bl, tl = (np.array(c, float) for c in frame)
+    x = (np.arange(size) + 0.5) / size
+    y = (np.arange(size) + 0.5) / size
+    bottom = bl[None, :] + x[:, None] * (br - bl)[None, :]
+    top = tl[None, :] + x[:, None] * (tr - tl)[None, :]
+    points = bottom[None, :, :] + y[:, None, None] * (top - bottom)[None, :, :]
+    origin = np.array(cam.matrix_world.translation, float)
+    d = points - origin
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    b = d @ origin
+    disc = b * b - (origin @ origin - radius * radius)
+    t = -b - np.sqrt(np.where(disc >= 0, disc, np.nan))
+    hit = origin + t[..., None] * d
+    return hit / radius
+
+
+def brightest_direction(values, normals, quantile=0.95):
+    """The mean normal of the brightest pixels (at or above ``quantile`` of ``values`` on the sphere)."""
+    on = np.isfinite(normals).all(axis=-1)
+    level = np.quantile(values[on], quantile)
+    pick = on & (values >= level)
+    mean = (normals[pick] * np.maximum(values[pick], 0.0)[:, None]).sum(axis=0)
+    return mean / max(np.linalg.norm(mean), 1e-12)
+
+
 # Renders a saved .blend in a fresh process whose user folder never had Pelt: argv[1] the file, argv[2]
 # the image to write, argv[3] (optional) the frame.
 RENDER_WITHOUT_PELT = """

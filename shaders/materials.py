@@ -1,8 +1,8 @@
 """EEVEE-first node materials for shells and fins, and the lights group that carries the sheen.
 
 The sheen obeys shadows in both engines without a shader of its own: the lights group sums, per
-light, the lookup texture's highlight weighted by that light's unshadowed irradiance, and the same
-irradiance alone. Their ratio is a colour; fed to the fur's one diffuse BSDF (on top of the hair's own
+light (every lamp, and the world's dominant lights: see :mod:`.world`), the lookup texture's
+highlight weighted by that light's unshadowed irradiance, and the same irradiance alone. Their ratio is a colour; fed to the fur's one diffuse BSDF (on top of the hair's own
 colour), the renderer's own lighting multiplies it back by each light's irradiance *with* its shadow.
 Where every light is unshadowed that is exactly the sheen; under a shadow it falls with the diffuse
 light. One shadow factor serves all lights together (the irradiance-weighted mean).
@@ -17,10 +17,11 @@ import bpy
 from .. import compat
 from .. import settings as S
 from .. import attributes as A
+from . import world
 from .nodetree import Tree, add_driver, interface
 
 SHADING_NAME = "Pelt Fur Shading"
-SHADING_VERSION = 17
+SHADING_VERSION = 18
 SHADING_TAG = "pelt_shading_version"
 LIGHTS_TAG = "pelt_lights_key"
 
@@ -78,8 +79,9 @@ def shading_group():
     # the sheen as a diffuse colour: sheen / unshadowed irradiance, relit (and shadowed) by the renderer
     ratio = t.vmath("DIVIDE", I["Sheen"], t.vmath("MAXIMUM", I["Irradiance"], (_EPS, _EPS, _EPS)))
     shadowed = t.vmath("SCALE", ratio, scale=t.math("MULTIPLY", sheen_scale, I["Sheen Shadowing"]))
-    shell = t.math("SUBTRACT", 1.0, I["Is Fin"])
-    colour = t.vmath("SCALE", t.vmath("ADD", albedo, shadowed), scale=shell)
+    # Shells and fins alike: the colour on one diffuse lobe about the skin's normal, so both take the
+    # renderer's cast shadows and world light (a fin used to emit the lamps' unshadowed light instead)
+    colour = t.vmath("ADD", albedo, shadowed)
     skin_normal = t.vmath("NORMALIZE", I["Base Normal"])
     diffuse = t.node("ShaderNodeBsdfDiffuse")
     t.link(colour, diffuse.inputs["Color"])
@@ -88,13 +90,6 @@ def shading_group():
     # with Sheen Shadowing off, the old unshadowed sheen as emission (1 / pi as in a diffuse BSDF)
     unshadowed = t.vmath("SCALE", I["Sheen"], scale=t.math("MULTIPLY", sheen_scale,
                                                           t.math("MULTIPLY", t.math("SUBTRACT", 1.0, I["Sheen Shadowing"]), 1.0 / math.pi)))
-    unshadowed = t.vmath("SCALE", unshadowed, scale=shell)
-    # Fins: a card whose shading normal (the skin's) lies in its own plane. Neither renderer lights that
-    # reliably (Cycles bends a normal perpendicular to the view, EEVEE measured 17 % low), so fins take
-    # the lamps' irradiance on the skin normal, computed here, with the hair's colour and sheen: the
-    # same in both engines, but without cast shadows or world light (a thin silhouette fringe).
-    fin_light = t.vmath("ADD", t.vmath("MULTIPLY", albedo, I["Irradiance"]), t.vmath("SCALE", I["Sheen"], scale=sheen_scale))
-    unshadowed = t.vmath("ADD", unshadowed, t.vmath("SCALE", fin_light, scale=t.math("MULTIPLY", I["Is Fin"], 1.0 / math.pi)))
     # seen by the camera only (directly or through other shells): in a path tracer emission would light
     # the fur around it, which a highlight must not. Not "Is Camera Ray": Cycles clears it behind the
     # first transparent shell; a ray depth of 0 (transparency does not count) is what the camera sees.
@@ -116,12 +111,15 @@ def shading_group():
     # whose diffuse answers max(0, N.L) on either side). Where Cycles sees a shell's back, a Translucent
     # BSDF about -N gives the same max(0, N.L), shadows included, and gathers its indirect light from
     # the outside as the diffuse lobe does from the front.
+    # A fin card stands across the skin: light on either side of it lights the hair, so a fin takes both
+    # lobes (its skin normal lies in the card's plane, where Cycles would bend it towards the card's
+    # own normal unless the fin material turns Bump Map Correction off).
     backfacing = geom.outputs["Backfacing"]
     front = t.node("ShaderNodeBsdfDiffuse")
-    t.link(t.vmath("SCALE", colour, scale=t.math("SUBTRACT", 1.0, backfacing)), front.inputs["Color"])
+    t.link(t.vmath("SCALE", colour, scale=t.math("MAXIMUM", t.math("SUBTRACT", 1.0, backfacing), I["Is Fin"])), front.inputs["Color"])
     t.link(skin_normal, front.inputs["Normal"])
     back = t.node("ShaderNodeBsdfTranslucent")
-    t.link(t.vmath("SCALE", colour, scale=backfacing), back.inputs["Color"])
+    t.link(t.vmath("SCALE", colour, scale=t.math("MAXIMUM", backfacing, I["Is Fin"])), back.inputs["Color"])
     t.link(t.vmath("SCALE", skin_normal, scale=-1.0), back.inputs["Normal"])
     lobe = t.node("ShaderNodeAddShader")
     t.link(front.outputs[0], lobe.inputs[0])
@@ -150,6 +148,7 @@ def scene_lights(scene):
 
 def lights_key(scene, lut_image=None) -> str:
     key = "|".join(f"{o.name}:{o.data.type}" for o in scene_lights(scene))
+    key += "~" + world.key(scene)
     if lut_image is not None:
         key += f"#{lut_image.name}:{lut_image.size[0]}"
     return key
@@ -208,8 +207,8 @@ def lights_group(name: str, lut_image, scene, existing=None):
     tangent = t.vmath("NORMALIZE", gi.outputs["Tangent"])
     normal = t.vmath("NORMALIZE", gi.outputs["Normal"])
     v = t.vmath("DOT_PRODUCT", tangent, geom.outputs["Incoming"], out="Value")
-    sheen_total = irradiance_total = None
     tree.animation_data_create()
+    sources = []   # per light: (direction towards it, colour, strength)
     for light in scene_lights(scene):
         sun = light.data.type == "SUN"
         where = t.node("ShaderNodeCombineXYZ", label=f"{light.name} {'direction' if sun else 'position'}")
@@ -223,22 +222,27 @@ def lights_group(name: str, lut_image, scene, existing=None):
         add_driver(tree, power.outputs[0].path_from_id("default_value"),
                    [("e", "OBJECT", light, "data.energy"), ("h", "OBJECT", light, "hide_render")], "e * (1 - h)")
         if sun:
-            to_light = t.vmath("NORMALIZE", where.outputs[0])
-            strength = power.outputs[0]
+            sources.append((t.vmath("NORMALIZE", where.outputs[0]), col.outputs[0], power.outputs[0]))
         else:
             offset = t.vmath("SUBTRACT", where.outputs[0], geom.outputs["Position"])
-            to_light = t.vmath("NORMALIZE", offset)
             d2 = t.math("MAXIMUM", t.vmath("DOT_PRODUCT", offset, offset, out="Value"), 1e-6)
             # Blender's point lights: radiant intensity P / (4 pi), and its extra 1 / pi
-            strength = t.math("DIVIDE", power.outputs[0], t.math("MULTIPLY", d2, 4 * math.pi * math.pi))
+            sources.append((t.vmath("NORMALIZE", offset), col.outputs[0],
+                            t.math("DIVIDE", power.outputs[0], t.math("MULTIPLY", d2, 4 * math.pi * math.pi))))
+    # The world's dominant lights (an HDRI's sun, say) as distant lights of constant direction and
+    # irradiance, found when the world changes (see shaders.world); the renderer's own world light
+    # then relights and shadows their sheen as it relights a lamp's.
+    for direction, irradiance in world.lights(scene):
+        where = t.node("ShaderNodeCombineXYZ", label="World light direction")
+        col = t.node("ShaderNodeCombineXYZ", label="World light irradiance")
+        for i in range(3):
+            where.inputs[i].default_value = float(direction[i])
+            col.inputs[i].default_value = float(irradiance[i])
+        sources.append((where.outputs[0], col.outputs[0], 1.0))
+    sheen_total = irradiance_total = None
+    for to_light, colour, strength in sources:
         u = t.vmath("DOT_PRODUCT", tangent, to_light, out="Value")
-        rgb = t.node("ShaderNodeSeparateColor")
-        t.link(_lut_bilinear(t, lut_image, u, v), rgb.inputs[0])
-        lobe = t.math("MULTIPLY_ADD", rgb.outputs[2], 0.5, rgb.outputs[1])   # primary + half the secondary
-        # this light's unshadowed irradiance on the skin, per colour channel
-        cosine = t.math("MAXIMUM", t.vmath("DOT_PRODUCT", normal, to_light, out="Value"), 0.0)
-        irradiance = t.vmath("SCALE", col.outputs[0], scale=t.math("MULTIPLY", cosine, strength))
-        term = t.vmath("SCALE", irradiance, scale=lobe)
+        term, irradiance = _light_terms(t, lut_image, u, v, normal, to_light, colour, strength)
         sheen_total = term if sheen_total is None else t.vmath("ADD", sheen_total, term)
         irradiance_total = irradiance if irradiance_total is None else t.vmath("ADD", irradiance_total, irradiance)
     out = t.node("NodeGroupOutput")
@@ -247,6 +251,17 @@ def lights_group(name: str, lut_image, scene, existing=None):
         t.link(irradiance_total, out.inputs["Irradiance"])
     tree[LIGHTS_TAG] = lights_key(scene, lut_image)
     return tree
+
+
+def _light_terms(t, lut_image, u, v, normal, to_light, colour, strength):
+    """One light's sheen (the lookup texture's lobe times its unshadowed irradiance on the skin) and
+    that irradiance, per colour channel."""
+    rgb = t.node("ShaderNodeSeparateColor")
+    t.link(_lut_bilinear(t, lut_image, u, v), rgb.inputs[0])
+    lobe = t.math("MULTIPLY_ADD", rgb.outputs[2], 0.5, rgb.outputs[1])   # primary + half the secondary
+    cosine = t.math("MAXIMUM", t.vmath("DOT_PRODUCT", normal, to_light, out="Value"), 0.0)
+    irradiance = t.vmath("SCALE", colour, scale=t.math("MULTIPLY", cosine, strength))
+    return t.vmath("SCALE", irradiance, scale=lobe), irradiance
 
 
 def _material(name, existing=None):
@@ -362,6 +377,7 @@ def fin_material(name, fin_image, color_brightness, lights, existing=None):
     t.link(t.math("SUBTRACT", 1.0, t.math("POWER", clear, weight), clamp=True), shade.inputs["Coverage"])
     set_fin_brightness(mat, color_brightness)
     shade.inputs["Is Fin"].default_value = 1.0
+    compat.keep_shading_normal(mat)
     return mat
 
 

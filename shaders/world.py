@@ -1,0 +1,72 @@
+"""The scene world's environment image, read as the sheen needs it: its dominant lights
+(:mod:`furgen.environment`), found once when the world changes and fed to the lights group like lamps.
+
+Read: an Environment Texture that feeds the active world output's Background (directly), its
+Strength, and the rotation of a Mapping node on the texture's vector, if there is one. Anything else
+(a sky texture, mixed backgrounds, a driven rotation) gives no world highlight; the world still lights
+the fur as fill through the renderer.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..furgen.environment import dominant_lights
+
+
+def _linked(socket):
+    return socket.links[0].from_node if socket.is_linked else None
+
+
+def environment(scene):
+    """(image, strength, rotation matrix) of the world's environment texture, or None."""
+    world = scene.world
+    tree = world.node_tree if world is not None else None
+    if tree is None or (hasattr(world, "use_nodes") and not world.use_nodes):
+        return None
+    outputs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputWorld"]
+    out = next((n for n in outputs if n.is_active_output), outputs[0] if outputs else None)
+    background = _linked(out.inputs["Surface"]) if out is not None else None
+    if background is None or background.bl_idname != "ShaderNodeBackground" or background.inputs["Strength"].is_linked:
+        return None
+    texture = _linked(background.inputs["Color"])
+    if texture is None or texture.bl_idname != "ShaderNodeTexEnvironment" or texture.image is None:
+        return None
+    if texture.image.size[0] < 2 or texture.image.size[1] < 2:
+        return None
+    from mathutils import Matrix
+    rotation = Matrix.Identity(3)
+    mapping = _linked(texture.inputs["Vector"])
+    if mapping is not None and mapping.bl_idname == "ShaderNodeMapping" and not mapping.inputs["Rotation"].is_linked:
+        from mathutils import Euler
+        rotation = Euler(mapping.inputs["Rotation"].default_value).to_matrix()
+    return texture.image, float(background.inputs["Strength"].default_value), rotation
+
+
+def key(scene) -> str:
+    """What the world's lights depend on (no pixels read)."""
+    env = environment(scene)
+    if env is None:
+        return ""
+    image, strength, rotation = env
+    turn = ",".join(f"{x:.4f}" for row in rotation for x in row)
+    return f"{image.name}:{image.filepath}:{tuple(image.size)}:{strength:.5g}:{turn}"
+
+
+def lights(scene):
+    """The world's dominant lights: [(direction towards the light, RGB irradiance)], in world space."""
+    env = environment(scene)
+    if env is None:
+        return []
+    image, strength, rotation = env
+    if strength <= 0.0:
+        return []
+    w, h = image.size
+    pixels = np.empty(w * h * image.channels, np.float32)
+    image.pixels.foreach_get(pixels)
+    rgb = pixels.reshape(h, w, image.channels)[..., :3]
+    if not image.is_float and image.colorspace_settings.name == "sRGB":   # byte images read display-encoded
+        rgb = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    # the texture is looked up at R d: a light found at texture direction t lies at R^T t
+    turn = np.array(rotation, dtype=np.float64)
+    return [(turn.T @ d, e * strength) for d, e in dominant_lights(rgb)]

@@ -1,0 +1,143 @@
+"""World light on the fur: an HDRI's dominant light gives the sheen, in the direction Blender's own
+Principled Hair BSDF has its highlight, and a plain-colour world gives fill and no highlight."""
+
+import math
+
+import numpy as np
+import pytest
+
+from devtools import metrics
+from devtools.scenes import (activate, brightest_direction, hdri_world, principled_hair, render_image, skin_sphere,
+                             sphere_normals)
+
+pytestmark = pytest.mark.usefixtures("blender")
+
+HDRI = "city"          # Blender's own datafiles/studiolights/world/city.exr: a clear sun, 47 degrees up
+TURN = 190.0           # turned so that its sun lights the sphere from the camera's upper right
+SIZE = 64
+
+
+def world_lit_sphere(pelt, world="hdri"):
+    """A furry sphere (bear coat, fewer hairs so its curves stay small) lit by the world alone."""
+    import bpy
+    scene = bpy.context.scene
+    for o in list(bpy.data.objects):
+        if o.type in ("MESH", "LIGHT"):
+            bpy.data.objects.remove(o)
+    scene.camera.location, scene.camera.rotation_euler = (0.0, -4.0, 0.0), (math.pi / 2, 0.0, 0.0)
+    scene.camera.data.lens = 50
+    if world == "hdri":
+        hdri_world(scene, HDRI, strength=1.0, turn_degrees=TURN)
+    skin = skin_sphere(32, 16, colour=(0.035, 0.022, 0.014))
+    activate(skin)
+    bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=12, auto_shells=False, density=3000.0)
+    fur = pelt.addon.coat.owners.coat_of(skin)
+    scene.render.film_transparent = True
+    return scene, skin, fur
+
+
+def sheen(scene, fur, engine, samples):
+    fur.pelt.sheen_strength = 0.0
+    off = render_image(scene, size=SIZE, samples=samples, engine=engine, linear=True)
+    fur.pelt.sheen_strength = 0.6
+    on = render_image(scene, size=SIZE, samples=samples, engine=engine, linear=True)
+    return metrics.luminance(on[..., :3] - off[..., :3]), on
+
+
+@pytest.mark.render
+def test_an_hdri_gives_a_sheen_where_principled_hair_has_its_highlight(blender):
+    import bpy
+    scene, skin, fur = world_lit_sphere(blender)
+    lights = [n for n in fur.pelt.lights.nodes if n.label == "World light direction"]
+    assert len(lights) >= 1                                   # the HDRI's sun, fed like a lamp
+    highlight, on = sheen(scene, fur, "EEVEE", samples=4)
+    normals = sphere_normals(scene, SIZE)
+    on_sphere = np.isfinite(normals).all(axis=-1) & (on[..., 3] > 0.5)
+    # a sheen from the world alone (with no world light it is exactly 0: the two renders are the same)
+    lit = metrics.luminance(on[..., :3])[on_sphere].mean()
+    assert highlight[on_sphere].mean() > 0.02 * lit, (highlight[on_sphere].mean(), lit)
+    coat_dir = brightest_direction(np.where(on_sphere, metrics.box_blur(highlight, 3), 0.0), normals)
+    # the reference: the same strands as curves, Principled Hair (Chiang) in Cycles, in the coat's colours
+    activate(fur)
+    assert bpy.ops.pelt.convert_to_curves(segments=6) == {"FINISHED"}
+    curves = bpy.data.objects[f"{fur.name} Curves"]
+    principled_hair(curves, tuple(0.5 * (a + b) for a, b in zip(fur.pelt.root_color, fur.pelt.tip_color)))
+    scene.render.hair_type = "STRIP"
+    fur.hide_render = True
+    reference = render_image(scene, size=SIZE, samples=16, engine="CYCLES", linear=True)
+    brightness = metrics.box_blur(metrics.luminance(reference[..., :3]), 3)
+    ref_on = np.isfinite(normals).all(axis=-1) & (reference[..., 3] > 0.5)
+    ref_dir = brightest_direction(np.where(ref_on, brightness, 0.0), normals)
+    apart = math.degrees(math.acos(np.clip(coat_dir @ ref_dir, -1, 1)))
+    print(f"world sheen {highlight[on_sphere].mean():.4f} of fur {lit:.4f}; highlight {apart:.1f} degrees from Principled Hair's")
+    assert apart < 30.0, (apart, coat_dir, ref_dir)
+
+
+@pytest.mark.render
+def test_the_worlds_light_is_found_where_cycles_lights_a_matte_sphere(blender):
+    # One bright spot in an environment image turned 90 degrees by a Mapping node: the light Pelt finds
+    # (image mapping and turn) is where Cycles lights a matte sphere, not its mirror image
+    import bpy
+    from furgen.environment import texel_directions
+    scene = bpy.context.scene
+    for o in list(bpy.data.objects):
+        if o.type in ("MESH", "LIGHT"):
+            bpy.data.objects.remove(o)
+    scene.camera.location, scene.camera.rotation_euler = (0.0, -4.0, 0.0), (math.pi / 2, 0.0, 0.0)
+    skin_sphere(32, 16, colour=(0.8, 0.8, 0.8))
+    hdri_world(scene, HDRI, turn_degrees=90.0)
+    wanted = np.array([0.5, -0.7, 0.5]) / np.linalg.norm([0.5, -0.7, 0.5])   # towards the light, in the world
+    turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])        # the Mapping node's rotation
+    dirs, _ = texel_directions(64, 128)
+    pixels = np.zeros((64, 128, 4), np.float32)
+    pixels[..., 3] = 1.0
+    pixels[dirs @ (turn @ wanted) > math.cos(math.radians(8))] = (200.0, 200.0, 200.0, 1.0)   # seen at R d
+    spot = bpy.data.images.new("Spot", 128, 64, float_buffer=True)
+    spot.pixels.foreach_set(pixels.ravel())
+    scene.world.node_tree.nodes["Environment Texture"].image = spot
+    found = blender.shaders.world.lights(scene)
+    assert len(found) == 1 and math.degrees(math.acos(np.clip(found[0][0] @ wanted, -1, 1))) < 3.0, found
+    img = render_image(scene, size=SIZE, samples=16, engine="CYCLES", linear=True)
+    normals = sphere_normals(scene, SIZE)
+    lit = brightest_direction(np.where(np.isfinite(normals).all(axis=-1), metrics.luminance(img[..., :3]), 0.0), normals, 0.97)
+    # the brightest pixels' mean normal leans towards the camera (about 20 degrees here); a mirrored or
+    # wrongly turned image lights another side of the sphere, 60 degrees or more away
+    assert math.degrees(math.acos(np.clip(lit @ wanted, -1, 1))) < 30.0, (lit, wanted)
+
+
+@pytest.mark.render
+def test_a_plain_world_lights_the_fur_and_gives_no_highlight(blender):
+    scene, skin, fur = world_lit_sphere(blender, world="plain")
+    for node in scene.world.node_tree.nodes:
+        if node.bl_idname == "ShaderNodeBackground":
+            node.inputs["Color"].default_value = (0.3, 0.3, 0.3, 1.0)
+    assert not [n for n in fur.pelt.lights.nodes if n.label == "World light direction"]
+    highlight, on = sheen(scene, fur, "EEVEE", samples=1)
+    fur_px = on[..., 3] > 0.5
+    assert metrics.luminance(on[..., :3])[fur_px].mean() > 0.005      # fill light on the fur
+    assert np.abs(highlight[fur_px]).max() < 1e-4                      # and no sheen at all
+
+
+def test_the_sheen_follows_the_world_when_it_changes(blender):
+    # no render: the lights group gains the world's light when an HDRI comes in, turns with the Mapping
+    # node and loses it when the world is dimmed to nothing, through Blender's own update handler
+    import bpy
+    scene, skin, fur = world_lit_sphere(blender, world="plain")
+
+    def world_lights():
+        return [tuple(round(i.default_value, 3) for i in n.inputs[:3]) for n in fur.pelt.lights.nodes
+                if n.label == "World light direction"]
+
+    assert world_lights() == []
+    hdri_world(scene, HDRI, turn_degrees=0.0)
+    bpy.context.view_layer.update()
+    first = world_lights()
+    assert len(first) >= 1
+    scene.world.node_tree.nodes["Mapping"].inputs["Rotation"].default_value[2] = math.radians(90.0)
+    bpy.context.view_layer.update()
+    turned = world_lights()
+    # the texture is looked up at R d, so its light turns by -90 degrees about Z
+    assert turned[0] == pytest.approx((first[0][1], -first[0][0], first[0][2]), abs=0.01)
+    scene.world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
+    bpy.context.view_layer.update()
+    assert world_lights() == []
