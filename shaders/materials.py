@@ -113,7 +113,10 @@ def shading_group():
     # the outside as the diffuse lobe does from the front.
     # A fin card stands across the skin: light on either side of it lights the hair, so a fin takes both
     # lobes (its skin normal lies in the card's plane, where Cycles would bend it towards the card's
-    # own normal unless the fin material turns Bump Map Correction off).
+    # own normal unless the fin material turns Bump Map Correction off). Measured on one card, Cycles'
+    # translucent lobe lights from both sides by its own normal, so the viewer's side is lit twice: an
+    # open gap (the relit sheen on fins is brighter than the computed one; see test_sheen_obeys_shadows).
+    # The translucent lobe alone is right on a card but broke EEVEE/Cycles agreement on the fringe.
     backfacing = geom.outputs["Backfacing"]
     front = t.node("ShaderNodeBsdfDiffuse")
     t.link(t.vmath("SCALE", colour, scale=t.math("MAXIMUM", t.math("SUBTRACT", 1.0, backfacing), I["Is Fin"])), front.inputs["Color"])
