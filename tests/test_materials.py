@@ -324,7 +324,7 @@ def test_fins_take_the_cast_shadow_and_the_world_light(engine):
     # at most 30 % of their unshadowed values (fins once emitted the lamps' unshadowed light, which
     # kept a lit, shining rim in the shade), and the dim world still reaches them there.
     from devtools.scenes import fins_only, shade_stage
-    samples = 4 if engine == "EEVEE" else 32
+    samples = 3 if engine == "EEVEE" else 32
     scene, _skin, fur, sun, occluder = shade_stage(PELT)
     scene.cycles.diffuse_bounces = scene.cycles.transmission_bounces = 0
     fins_only(PELT, fur)

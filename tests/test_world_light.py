@@ -50,7 +50,7 @@ def test_an_hdri_gives_a_sheen_where_principled_hair_has_its_highlight(blender):
     scene, skin, fur = world_lit_sphere(blender)
     lights = [n for n in fur.pelt.lights.nodes if n.label == "World light direction"]
     assert len(lights) >= 1                                   # the HDRI's sun, fed like a lamp
-    highlight, on = sheen(scene, fur, "EEVEE", samples=4)
+    highlight, on = sheen(scene, fur, "EEVEE", samples=3)
     normals = sphere_normals(scene, SIZE)
     on_sphere = np.isfinite(normals).all(axis=-1) & (on[..., 3] > 0.5)
     # a sheen from the world alone (with no world light it is exactly 0: the two renders are the same)
