@@ -275,6 +275,20 @@ def skin_sphere(segments=32, rings=16, colour=None):
     return s
 
 
+def front_stage():
+    """The factory scene emptied of meshes and lights, its camera 4 units in front of the origin on -Y,
+    looking along +Y with a 50 mm lens. Returns the scene."""
+    import math
+    import bpy
+    scene = bpy.context.scene
+    for o in list(bpy.data.objects):
+        if o.type in ("MESH", "LIGHT"):
+            bpy.data.objects.remove(o)
+    scene.camera.location, scene.camera.rotation_euler = (0.0, -4.0, 0.0), (math.pi / 2, 0.0, 0.0)
+    scene.camera.data.lens = 50
+    return scene
+
+
 def shade_stage(pelt, fins=True, shells=16):
     """Issue 24's scene, which no other test tuned: a smooth UV sphere (48 x 24) with the bear coat at
     ``shells`` fixed shells, made before any light; then a sun 60 degrees down (energy 5), a dim world
@@ -283,12 +297,7 @@ def shade_stage(pelt, fins=True, shells=16):
     import math
     import bpy
     from mathutils import Vector
-    scene = bpy.context.scene
-    for o in list(bpy.data.objects):
-        if o.type in ("MESH", "LIGHT"):
-            bpy.data.objects.remove(o)
-    scene.camera.location, scene.camera.rotation_euler = (0.0, -4.0, 0.0), (math.pi / 2, 0.0, 0.0)
-    scene.camera.data.lens = 50
+    scene = front_stage()
     skin = skin_sphere(48, 24, colour=(0.035, 0.022, 0.014))
     bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=shells, auto_shells=False, fins=fins)
     fur = pelt.addon.coat.owners.coat_of(skin)

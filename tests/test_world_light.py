@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from devtools import metrics
-from devtools.scenes import (activate, brightest_direction, hdri_world, principled_hair, render_image, skin_sphere,
+from devtools.scenes import (activate, brightest_direction, front_stage, hdri_world, principled_hair, render_image, skin_sphere,
                              sphere_normals)
 
 pytestmark = pytest.mark.usefixtures("blender")
@@ -20,12 +20,7 @@ SIZE = 64
 def world_lit_sphere(pelt, world="hdri"):
     """A furry sphere (bear coat, fewer hairs so its curves stay small) lit by the world alone."""
     import bpy
-    scene = bpy.context.scene
-    for o in list(bpy.data.objects):
-        if o.type in ("MESH", "LIGHT"):
-            bpy.data.objects.remove(o)
-    scene.camera.location, scene.camera.rotation_euler = (0.0, -4.0, 0.0), (math.pi / 2, 0.0, 0.0)
-    scene.camera.data.lens = 50
+    scene = front_stage()
     if world == "hdri":
         hdri_world(scene, HDRI, strength=1.0, turn_degrees=TURN)
     skin = skin_sphere(32, 16, colour=(0.035, 0.022, 0.014))
@@ -79,11 +74,7 @@ def test_the_worlds_light_is_found_where_cycles_lights_a_matte_sphere(blender):
     # (image mapping and turn) is where Cycles lights a matte sphere, not its mirror image
     import bpy
     from furgen.environment import texel_directions
-    scene = bpy.context.scene
-    for o in list(bpy.data.objects):
-        if o.type in ("MESH", "LIGHT"):
-            bpy.data.objects.remove(o)
-    scene.camera.location, scene.camera.rotation_euler = (0.0, -4.0, 0.0), (math.pi / 2, 0.0, 0.0)
+    scene = front_stage()
     skin_sphere(32, 16, colour=(0.8, 0.8, 0.8))
     hdri_world(scene, HDRI, turn_degrees=90.0)
     wanted = np.array([0.5, -0.7, 0.5]) / np.linalg.norm([0.5, -0.7, 0.5])   # towards the light, in the world
