@@ -275,11 +275,11 @@ def test_refresh_lights_says_why_it_cannot_work():
     assert all(m.node_tree.nodes["Pelt Lights"].node_tree == fur.pelt.lights for m in O.materials_of(fur))
 
 
-def sheen_and_diffuse(scene, fur, engine, samples):
-    """The sheen alone (Sheen 0.6 minus 0) and the diffuse (the render at Sheen 0), luminance in
-    linear light, and the render at 0.6."""
-    sheen, on, off = sheen_of(scene, fur, engine, size=64, samples=samples)
-    return sheen, metrics.luminance(off[..., :3]), on
+def sheen_and_diffuse(scene, fur, engine, samples, off=None):
+    """The sheen alone (Sheen 0.6 minus 0) and the diffuse (the render at Sheen 0, or ``off``), luminance
+    in linear light, the render at 0.6 and the one at 0."""
+    sheen, on, off = sheen_of(scene, fur, engine, size=64, samples=samples, off=off)
+    return sheen, metrics.luminance(off[..., :3]), on, off
 
 
 @pytest.mark.render
@@ -294,9 +294,9 @@ def test_sheen_obeys_shadows(engine):
     # direct light only: the shadow factor is about the lamps; Cycles' bounce light reaches every
     # diffuse closure (the sheen's carrier too), about 17 % of this sheen, shadow or not
     scene.cycles.diffuse_bounces = scene.cycles.transmission_bounces = 0
-    free, _, lit_free = sheen_and_diffuse(scene, fur, engine, samples)
+    free, _, lit_free, _ = sheen_and_diffuse(scene, fur, engine, samples)
     occluder.hide_render = False
-    shaded, _, lit_occ = sheen_and_diffuse(scene, fur, engine, samples)
+    shaded, _, lit_occ, dark = sheen_and_diffuse(scene, fur, engine, samples)
     fur_px = lit_free[..., 3] > 0.5
     ratio = metrics.luminance(lit_occ[..., :3]) / np.maximum(metrics.luminance(lit_free[..., :3]), 1e-6)
     shadow = fur_px & (ratio < 0.3) & (free > 0.01)
@@ -304,7 +304,8 @@ def test_sheen_obeys_shadows(engine):
     assert shadow.sum() > 30 and lit.sum() > 30, (shadow.sum(), lit.sum())
     assert shaded[shadow].mean() <= 0.3 * free[shadow].mean(), shaded[shadow].mean() / free[shadow].mean()
     fur.pelt.sheen_shadowing = 0.0                                      # the shadow factor switched off
-    unshadowed, _, _ = sheen_and_diffuse(scene, fur, engine, samples)
+    # (at Sheen 0 the shadow factor scales nothing: the render at 0 stays the one at hand)
+    unshadowed, _, _, _ = sheen_and_diffuse(scene, fur, engine, samples, off=dark)
     # Lit: within 10 % of the unshadowed sheen, and Sheen in Shadow off ignores the shadow. In Cycles
     # the relit sheen on the fins is brighter than the emitted one (an open gap, measured here 1.37x in
     # the lit part and 1.77x in the shadow's, while EEVEE's agree within 10 %), so Cycles' bounds are wider.
@@ -312,7 +313,7 @@ def test_sheen_obeys_shadows(engine):
     assert unshadowed[lit].mean() * 0.9 <= shaded[lit].mean() <= unshadowed[lit].mean() * 1.1 * gap
     assert unshadowed[shadow].mean() > 0.7 / gap * free[shadow].mean()             # off: the shadow is ignored
     fur.pelt.sheen_shadowing = 0.5                     # half way: half the shadow's effect
-    half, _, _ = sheen_and_diffuse(scene, fur, engine, samples)
+    half, _, _, _ = sheen_and_diffuse(scene, fur, engine, samples, off=dark)
     for where in (shadow, lit):
         assert half[where].mean() == pytest.approx(0.5 * (shaded[where].mean() + unshadowed[where].mean()), rel=0.12)
 
@@ -328,9 +329,9 @@ def test_fins_take_the_cast_shadow_and_the_world_light(engine):
     scene, _skin, fur, sun, occluder = shade_stage(PELT)
     scene.cycles.diffuse_bounces = scene.cycles.transmission_bounces = 0
     fins_only(PELT, fur)
-    free, diffuse_free, on_free = sheen_and_diffuse(scene, fur, engine, samples)
+    free, diffuse_free, on_free, _ = sheen_and_diffuse(scene, fur, engine, samples)
     occluder.hide_render = False
-    shaded, diffuse_occ, _ = sheen_and_diffuse(scene, fur, engine, samples)
+    shaded, diffuse_occ, _, _ = sheen_and_diffuse(scene, fur, engine, samples)
     fins = on_free[..., 3] > 0.05
     columns = np.arange(fins.shape[1])[None, :]
     shadow = fins & (columns < 0.35 * fins.shape[1]) & (diffuse_free > 1e-4)
