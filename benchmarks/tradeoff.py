@@ -29,11 +29,12 @@ in samples), hours a frame on the bear here.
 
     .venv/bin/python -m benchmarks.tradeoff --fringe          only the resolved fringe: the bear's main and grazing
                                                               cameras, a few configurations, no EEVEE curves
+    .venv/bin/python -m benchmarks.tradeoff --headline PX     only the default coat against the curves at the main camera, PX pixels
     .venv/bin/python -m benchmarks.tradeoff --curve-samples   only EEVEE's curves at 1 and 4 samples (seconds)
 
 Writes DIR/tradeoff.csv, DIR/tradeoff.md and DIR/tradeoff.png (SSIM against render-time ratio, the
 Pareto front marked); the other modes DIR/fringe.md, DIR/fringe_engines.md, DIR/lod.md and
-DIR/curve_samples.md. Every figure is from the software renderer this machine has.
+DIR/curve_samples.md and DIR/headline_PX.md. Every figure is from the software renderer this machine has.
 """
 
 from __future__ import annotations
@@ -228,6 +229,10 @@ def main(argv=None):
     ap.add_argument("--images", type=Path, default=None, help="also save every render here as PNG")
     ap.add_argument("--lod", type=int, default=0, metavar="PX",
                     help="only Auto against the full coat (64 shells) at the main and far cameras, PX pixels, no curves")
+    ap.add_argument("--headline", type=int, default=0, metavar="PX",
+                    help="only the default coat against the curves in EEVEE at the bear's main camera, PX pixels")
+    ap.add_argument("--shading", action="store_true",
+                    help="only the coat's shading against Principled Hair curves in Cycles, under a sun and under an HDRI (a sphere, 128 px)")
     ap.add_argument("--curve-samples", action="store_true",
                     help="only how EEVEE's curves render time grows with samples (the quick sphere at 5000 hairs per unit area, 128 px)")
     ap.add_argument("--fringe", action="store_true",
@@ -247,6 +252,10 @@ def main(argv=None):
     pelt = install()
     if args.lod:
         return level_of_detail(pelt, args.lod, samples, args.out)
+    if args.headline:
+        return headline(pelt, args.headline, args.samples or 1, args.out)
+    if args.shading:
+        return shading(pelt, args.size or 128, args.out)
     if args.fringe:
         return fringe_only(pelt, size, args.out, args.seeds)
     if args.curve_samples:
@@ -342,6 +351,84 @@ def level_of_detail(pelt, size, samples, out):
                 f"(64 shells), SSIM of luminance downsampled 2×.")
     report.line()
     report.table(["camera", "Auto vertices", "64 shells' vertices", "Auto's share", "SSIM against 64 shells"], rows)
+    report.write()
+    return 0
+
+
+def headline(pelt, size, samples, out):
+    """The main table's headline row at another size: the default coat (its later render) against the
+    curves' single EEVEE render at the bear's main camera, with the shells Auto draws there."""
+    scene, bear, fur, cameras = bear_scene(pelt, size)
+    scene.render.film_transparent = True
+    aim(scene.camera, *cameras["main"])
+    apply(pelt, fur, dict(BASE), fur.pelt.resolution, fur.pelt.slices)
+    _, n = evaluate(fur, repeat=1)
+    img, _, coat_s = shoot(scene, size, samples, EEVEE, twice=True)
+    curves, _ = reference_curves(pelt, scene, fur, segments=8)
+    fur.hide_render, curves.hide_render = True, False
+    _, n_curve_pts = evaluate(curves, repeat=1)
+    ref, curves_s, _ = shoot(scene, size, samples, EEVEE, twice=False)
+    curves.hide_render = True
+    body = render(scene, size, 1, "CYCLES")[0][..., 3] > 0.5
+    ssim, colour, iou = compare(img, ref, body)
+    report = Report(f"headline_{size}", COMMAND, out)
+    report.line(f"The demo's bear at {size} px, main camera, EEVEE {samples} sample(s): the default coat (Auto shells, "
+                f"fins on every edge, proxy shadows; its second render) against the same strands as curves (one render).")
+    report.line()
+    report.table(["what", "vertices", "render (s)", "curves' render / coat's", "SSIM", "fringe IoU", "colour diff"], [
+        ("curves (EEVEE)", f"{n_curve_pts:,}", f"{curves_s:.1f}", "", "1.000", "1.000", "0.000"),
+        ("default coat", f"{n:,}", f"{coat_s:.2f}", f"{curves_s / coat_s:.0f}×", f"{ssim:.3f}", f"{iou:.3f}", f"{colour:.3f}")])
+    report.write()
+    print(f"headline {size} px: coat {coat_s:.2f} s, curves {curves_s:.1f} s, {curves_s / coat_s:.0f}x, SSIM {ssim:.3f}", flush=True)
+    return 0
+
+
+SHADING_DENSITY = 10000.0   # hairs per unit area: about 125 000 curves on the sphere
+
+
+def shading(pelt, size, out):
+    """The coat in EEVEE against the same strands as curves with Principled Hair (Chiang) in Cycles, in
+    the coat's root and tip colours and per-strand shade, on issue 24's sphere under one sun and under
+    Blender's city HDRI alone: the mean linear colour of the fur both cover, and the angle between the
+    brightest sheen on the coat (Sheen 0.6 minus 0, same samples) and the brightest light on the
+    reference. Writes DIR/shading.md."""
+    import addon_utils
+    from devtools.scenes import HDRI, against_principled, principled_reference, sphere_normals, world_lit_sphere
+    coat_samples, ref_samples = 8, 64
+    rows = []
+    for light in ("sun", "hdri"):
+        bpy.ops.wm.read_factory_settings(use_empty=False)
+        addon_utils.enable("bl_ext.user_default.pelt", default_set=True)
+        scene, _skin, fur = world_lit_sphere(pelt, light, density=SHADING_DENSITY)
+        fur.pelt.sheen_strength = 0.0
+        off, _ = render(scene, size, coat_samples, EEVEE)
+        fur.pelt.sheen_strength = 0.6
+        on, coat_s = render(scene, size, coat_samples, EEVEE)
+        sheen = metrics.luminance(on[..., :3] - off[..., :3])
+        ref, curves = principled_reference(pelt, scene, fur, size, ref_samples)
+        # the reference's direct light alone: how much of it is light scattered from strand to strand
+        fur.hide_render, bpy.data.objects[f"{fur.name} Curves"].hide_render = True, False
+        scene.cycles.max_bounces = 0
+        direct, _ = render(scene, size, ref_samples, "CYCLES")
+        keep(on, light, "coat"), keep(ref, light, "Principled Hair")
+        keep(np.dstack([np.repeat(np.clip(sheen[..., None] * 10, 0, 1), 3, axis=2), on[..., 3:]]), light, "coat sheen x10")
+        apart, a, b = against_principled(on, sheen, ref, sphere_normals(scene, size))
+        ratio = float(metrics.luminance(a) / max(float(metrics.luminance(b)), 1e-9))
+        name = "one sun" if light == "sun" else f"HDRI {HDRI}.exr"
+        shared = (on[..., 3] > 0.5) & (ref[..., 3] > 0.5)
+        direct_share = float(metrics.luminance(metrics.masked_mean(direct, shared)[:3]) / max(float(metrics.luminance(b)), 1e-9))
+        rows.append((name, f"{curves:,}", " ".join(f"{c:.4f}" for c in a), " ".join(f"{c:.4f}" for c in b),
+                     f"{ratio:.2f}", f"{direct_share:.0%}", f"{apart:.1f}°"))
+        print(f"shading {name}: coat {a}, Principled Hair {b}, ratio {ratio:.2f}, highlight {apart:.1f} degrees apart", flush=True)
+    report = Report("shading", COMMAND, out)
+    report.line(f"Issue 24's sphere (48 × 24, matte skin) with the bear coat at its defaults but {SHADING_DENSITY:.0f} hairs "
+                f"per unit area, {size} px: the coat in EEVEE ({coat_samples} samples) against its strands as curves with "
+                f"Principled Hair (Chiang, coloured root to tip as the coat, times each strand's shade) in Cycles "
+                f"({ref_samples} samples). Colour: mean linear RGB where both cover the pixel; highlight: the angle "
+                "between the mean normals of the brightest 10 % of the coat's sheen and of the reference's light.")
+    report.line()
+    report.table(["light", "curves", "coat's mean colour", "Principled Hair's", "coat / reference (luminance)",
+                  "reference's direct light (no bounces) of its whole", "highlight apart"], rows)
     report.write()
     return 0
 

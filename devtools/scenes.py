@@ -220,14 +220,17 @@ class RenderCounts:
         return self.counts[-1]
 
 
-def demo_bear(pelt, *flags):
-    """The demo's scene built in this process (scripts/demo.py's own functions): its camera, lights,
-    ground and the rigged bear with the default coat. Returns (scene, bear, fur, demo module)."""
+def demo_bear(pelt, *flags, tree=ROOT):
+    """The demo's scene built in this process (``tree``/scripts/demo.py's own functions; ``pelt`` None:
+    with that tree's Pelt, built and installed by the demo): its camera, lights, ground and the rigged
+    bear with the default coat. Returns (scene, bear, fur, demo module)."""
     import importlib.util
     import bpy
-    spec = importlib.util.spec_from_file_location("pelt_demo", ROOT / "scripts" / "demo.py")
+    spec = importlib.util.spec_from_file_location("pelt_demo", Path(tree) / "scripts" / "demo.py")
     demo = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(demo)
+    if pelt is None:   # the tree's own Pelt, built and installed as its demo does
+        pelt = demo.load_pelt(Path(tempfile.mkdtemp(prefix="pelt-demo-")))
     args = demo.parse(list(flags))
     bpy.ops.wm.read_homefile(use_empty=True)
     demo.stage(args, pelt)
@@ -363,8 +366,72 @@ def hdri_world(scene, name="city", strength=1.0, turn_degrees=0.0):
     return path
 
 
-def principled_hair(obj, colour):
-    """``obj`` (hair curves) shaded by Blender's Principled Hair BSDF (Chiang), coloured directly."""
+HDRI, HDRI_TURN = "city", 190.0   # Blender's own datafiles/studiolights/world/city.exr, turned so its sun is at the upper right
+
+
+def world_lit_sphere(pelt, light="hdri", **fur):
+    """Issue 24's sphere for the shading checks: a smooth UV sphere (48 x 24) with a matte skin (its
+    specular would show between the strands as the brightest spot) and the bear coat (``fur``: Add
+    Fur's settings), lit by ``light``: the HDRI alone, one sun (issue 24's: 30 degrees off straight
+    down, energy 5, no world light), or "plain" (the factory world's grey). Returns (scene, sphere, coat)."""
+    import math
+    import bpy
+    scene = front_stage()
+    if light == "hdri":
+        hdri_world(scene, HDRI, strength=1.0, turn_degrees=HDRI_TURN)
+    elif light == "sun":
+        sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+        scene.collection.objects.link(sun)
+        sun.data.energy, sun.data.angle = 5.0, math.radians(1.0)
+        sun.rotation_euler = (math.radians(30.0), 0.0, math.radians(30.0))
+        black_world(scene)
+    skin = skin_sphere(48, 24, colour=(0.035, 0.022, 0.014))
+    bsdf = skin.data.materials[0].node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Roughness"].default_value, bsdf.inputs["Specular IOR Level"].default_value = 1.0, 0.0
+    activate(skin)
+    assert bpy.ops.pelt.add_fur(preset="bear", **fur) == {"FINISHED"}
+    scene.render.film_transparent = True
+    bpy.context.view_layer.update()   # the update handler reads the world's lights
+    return scene, skin, pelt.addon.coat.owners.coat_of(skin)
+
+
+def principled_reference(pelt, scene, fur, size, samples, segments=8):
+    """The coat's strands as curves shaded by Principled Hair (coloured root to tip as the coat, times
+    each strand's shade), drawn at their true width, in Cycles with the coat hidden: linear RGBA."""
+    import bpy
+    activate(fur)
+    assert bpy.ops.pelt.convert_to_curves(segments=segments) == {"FINISHED"}
+    curves = bpy.data.objects[f"{fur.name} Curves"]
+    principled_hair(curves, tuple(fur.pelt.root_color), tuple(fur.pelt.tip_color), pelt.addon.curves.SHADE)
+    scene.render.hair_type = "STRIP"
+    fur.hide_render, curves.hide_render = True, False   # (converting again keeps the object and its visibility)
+    try:
+        return render(scene, size, samples, "CYCLES")[0], len(curves.data.curves)
+    finally:
+        fur.hide_render = False
+        curves.hide_render = True
+
+
+def against_principled(coat, sheen, reference, normals):
+    """The coat against its Principled Hair reference on the sphere: (the angle in degrees between the
+    brightest 10 % of the coat's sheen and of the reference's light, both box-blurred 3 px: at 64 px the
+    brightest 5 % of a strand render moves by tens of degrees with the sampling; the coat's and the
+    reference's mean linear RGB where both cover the pixel)."""
+    import math
+    from devtools import metrics
+    sphere = np.isfinite(normals).all(axis=-1)
+    coat_dir = brightest_direction(np.where(sphere & (coat[..., 3] > 0.5), metrics.box_blur(sheen, 3), 0.0), normals, 0.9)
+    light = metrics.box_blur(metrics.luminance(reference[..., :3]), 3)
+    ref_dir = brightest_direction(np.where(sphere & (reference[..., 3] > 0.5), light, 0.0), normals, 0.9)
+    apart = math.degrees(math.acos(np.clip(coat_dir @ ref_dir, -1.0, 1.0)))
+    shared = (coat[..., 3] > 0.5) & (reference[..., 3] > 0.5)
+    return apart, metrics.masked_mean(coat, shared)[:3], metrics.masked_mean(reference, shared)[:3]
+
+
+def principled_hair(obj, colour, tip=None, brightness_attribute=None):
+    """``obj`` (hair curves) shaded by Blender's Principled Hair BSDF (Chiang), coloured directly:
+    ``colour`` at the root, blended to ``tip`` (if given) along each strand, times the curve attribute
+    ``brightness_attribute`` (if given; Pelt's per-strand shade)."""
     import bpy
     mat = bpy.data.materials.new("Principled Hair")
     mat.use_nodes = True
@@ -375,6 +442,23 @@ def principled_hair(obj, colour):
         hair.model = "CHIANG"
     hair.parametrization = "COLOR"
     hair.inputs["Color"].default_value = (*colour, 1.0)
+    if tip is not None:
+        mix = tree.nodes.new("ShaderNodeMix")
+        mix.data_type = "RGBA"
+        mix.inputs[6].default_value = (*colour, 1.0)   # the colour sockets (A and B name several)
+        mix.inputs[7].default_value = (*tip, 1.0)
+        tree.links.new(tree.nodes.new("ShaderNodeHairInfo").outputs["Intercept"], mix.inputs["Factor"])
+        shaded = mix.outputs[2]
+        if brightness_attribute:
+            times = tree.nodes.new("ShaderNodeMix")
+            times.data_type, times.blend_type = "RGBA", "MULTIPLY"
+            times.inputs["Factor"].default_value = 1.0
+            tree.links.new(shaded, times.inputs[6])
+            bright = tree.nodes.new("ShaderNodeAttribute")
+            bright.attribute_type, bright.attribute_name = "GEOMETRY", brightness_attribute
+            tree.links.new(bright.outputs["Color"], times.inputs[7])
+            shaded = times.outputs[2]
+        tree.links.new(shaded, hair.inputs["Color"])
     out = tree.nodes.new("ShaderNodeOutputMaterial")
     tree.links.new(hair.outputs[0], out.inputs["Surface"])
     obj.data.materials.clear()

@@ -433,6 +433,13 @@ PROBES = [
           '    fin_light = t.vmath("ADD", t.vmath("MULTIPLY", albedo, I["Irradiance"]), t.vmath("SCALE", I["Sheen"], scale=sheen_scale))\n'
           '    t.link(t.vmath("ADD", t.vmath("SCALE", unshadowed, scale=camera_only), t.vmath("SCALE", fin_light, scale=t.math("MULTIPLY", I["Is Fin"], 1.0 / math.pi))), emit.inputs["Color"])',
           ("tests/test_materials.py::test_fins_take_the_cast_shadow_and_the_world_light[EEVEE]",)),
+    Probe("the sheen's T.L taken along the light's travel", "shaders/materials.py",
+          '        u = t.vmath("DOT_PRODUCT", tangent, to_light, out="Value")',
+          '        u = t.vmath("DOT_PRODUCT", tangent, t.vmath("SCALE", to_light, scale=-1.0), out="Value")',
+          ("tests/test_world_light.py::test_the_coat_is_lit_where_principled_hair_has_its_highlight[sun]",)),
+    Probe("the tip colour never reaches the fur", "shaders/materials.py",
+          '    t.set(lerp.inputs[7], I["Tip Color"])', '    t.set(lerp.inputs[7], I["Root Color"])',
+          ("tests/test_world_light.py::test_the_coat_is_lit_where_principled_hair_has_its_highlight[sun]",)),
     Probe("world light not turned by the Mapping node", "shaders/world.py",
           "    return [(turn.T @ d, e * strength) for d, e in dominant_lights(rgb)]",
           "    return [(d, e * strength) for d, e in dominant_lights(rgb)]",

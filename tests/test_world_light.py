@@ -1,5 +1,6 @@
-"""World light on the fur: an HDRI's dominant light gives the sheen, in the direction Blender's own
-Principled Hair BSDF has its highlight, and a plain-colour world gives fill and no highlight."""
+"""The coat's light against a physical reference, and world light on the fur: under a sun and under an
+HDRI's dominant light the sheen lies where Blender's own Principled Hair BSDF has its highlight (and,
+under the sun, the fur's colour matches it); a plain-colour world gives fill and no highlight."""
 
 import math
 
@@ -7,28 +8,18 @@ import numpy as np
 import pytest
 
 from devtools import metrics
-from devtools.scenes import (activate, brightest_direction, front_stage, hdri_world, principled_hair, render_image, skin_sphere,
-                             sphere_normals)
+from devtools.scenes import (HDRI, against_principled, brightest_direction, front_stage, hdri_world, principled_reference,
+                             render_image, skin_sphere, sphere_normals, world_lit_sphere)
 
 pytestmark = pytest.mark.usefixtures("blender")
 
-HDRI = "city"          # Blender's own datafiles/studiolights/world/city.exr: a clear sun, 47 degrees up
-TURN = 190.0           # turned so that its sun lights the sphere from the camera's upper right
 SIZE = 64
 
 
-def world_lit_sphere(pelt, world="hdri"):
-    """A furry sphere (bear coat, fewer hairs so its curves stay small) lit by the world alone."""
-    import bpy
-    scene = front_stage()
-    if world == "hdri":
-        hdri_world(scene, HDRI, strength=1.0, turn_degrees=TURN)
-    skin = skin_sphere(32, 16, colour=(0.035, 0.022, 0.014))
-    activate(skin)
-    bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=12, auto_shells=False, density=3000.0)
-    fur = pelt.addon.coat.owners.coat_of(skin)
-    scene.render.film_transparent = True
-    return scene, skin, fur
+def lit_sphere(pelt, light="hdri", density=3000.0):
+    """Issue 24's sphere with the bear coat (by default fewer hairs, so that its curves stay small), lit by the
+    HDRI alone, one sun, or a plain world."""
+    return world_lit_sphere(pelt, light, resolution=64, shells=16, auto_shells=False, density=density)
 
 
 def sheen(scene, fur, engine, samples):
@@ -40,32 +31,29 @@ def sheen(scene, fur, engine, samples):
 
 
 @pytest.mark.render
-def test_an_hdri_gives_a_sheen_where_principled_hair_has_its_highlight(blender):
-    import bpy
-    scene, skin, fur = world_lit_sphere(blender)
-    lights = [n for n in fur.pelt.lights.nodes if n.label == "World light direction"]
-    assert len(lights) >= 1                                   # the HDRI's sun, fed like a lamp
+@pytest.mark.parametrize("light", ["sun", "hdri"])
+def test_the_coat_is_lit_where_principled_hair_has_its_highlight(blender, light):
+    # The reference is physical: the same strands as curves, Blender's Principled Hair (Chiang) in
+    # Cycles, coloured root to tip as the coat. Under a sun and under the HDRI alone the coat's sheen
+    # sits within 30 degrees of the reference's highlight on the sphere; under the sun the fur's mean
+    # linear colour is within 20 % of the reference's (under the HDRI it is not: see docs/how-it-works.md)
+    scene, skin, fur = lit_sphere(blender, light, density=10000.0)   # sparser strands leave the reference's highlight to noise
+    if light == "hdri":
+        assert [n for n in fur.pelt.lights.nodes if n.label == "World light direction"]   # the HDRI's sun, fed like a lamp
     highlight, on = sheen(scene, fur, "EEVEE", samples=3)
     normals = sphere_normals(scene, SIZE)
     on_sphere = np.isfinite(normals).all(axis=-1) & (on[..., 3] > 0.5)
-    # a sheen from the world alone (with no world light it is exactly 0: the two renders are the same)
     lit = metrics.luminance(on[..., :3])[on_sphere].mean()
+    # a sheen (with no light the two renders are the same: exactly 0)
     assert highlight[on_sphere].mean() > 0.02 * lit, (highlight[on_sphere].mean(), lit)
-    coat_dir = brightest_direction(np.where(on_sphere, metrics.box_blur(highlight, 3), 0.0), normals)
-    # the reference: the same strands as curves, Principled Hair (Chiang) in Cycles, in the coat's colours
-    activate(fur)
-    assert bpy.ops.pelt.convert_to_curves(segments=6) == {"FINISHED"}
-    curves = bpy.data.objects[f"{fur.name} Curves"]
-    principled_hair(curves, tuple(0.5 * (a + b) for a, b in zip(fur.pelt.root_color, fur.pelt.tip_color)))
-    scene.render.hair_type = "STRIP"
-    fur.hide_render = True
-    reference = render_image(scene, size=SIZE, samples=16, engine="CYCLES", linear=True)
-    brightness = metrics.box_blur(metrics.luminance(reference[..., :3]), 3)
-    ref_on = np.isfinite(normals).all(axis=-1) & (reference[..., 3] > 0.5)
-    ref_dir = brightest_direction(np.where(ref_on, brightness, 0.0), normals)
-    apart = math.degrees(math.acos(np.clip(coat_dir @ ref_dir, -1, 1)))
-    print(f"world sheen {highlight[on_sphere].mean():.4f} of fur {lit:.4f}; highlight {apart:.1f} degrees from Principled Hair's")
-    assert apart < 30.0, (apart, coat_dir, ref_dir)
+    reference, _ = principled_reference(blender, scene, fur, SIZE, samples=32, segments=6)
+    apart, coat, ref = against_principled(on, highlight, reference, normals)
+    ratio = float(metrics.luminance(coat) / metrics.luminance(ref))
+    print(f"{light}: sheen {highlight[on_sphere].mean():.4f} of fur {lit:.4f}; highlight {apart:.1f} degrees from "
+          f"Principled Hair's; colour {ratio:.2f} of its")
+    assert apart < 30.0, apart
+    if light == "sun":
+        assert 0.8 <= ratio <= 1.2, ratio
 
 
 @pytest.mark.render
@@ -98,7 +86,7 @@ def test_the_worlds_light_is_found_where_cycles_lights_a_matte_sphere(blender):
 
 @pytest.mark.render
 def test_a_plain_world_lights_the_fur_and_gives_no_highlight(blender):
-    scene, skin, fur = world_lit_sphere(blender, world="plain")
+    scene, skin, fur = lit_sphere(blender, "plain")
     for node in scene.world.node_tree.nodes:
         if node.bl_idname == "ShaderNodeBackground":
             node.inputs["Color"].default_value = (0.3, 0.3, 0.3, 1.0)
@@ -113,7 +101,7 @@ def test_the_sheen_follows_the_world_when_it_changes(blender):
     # no render: the lights group gains the world's light when an HDRI comes in, turns with the Mapping
     # node and loses it when the world is dimmed to nothing, through Blender's own update handler
     import bpy
-    scene, skin, fur = world_lit_sphere(blender, world="plain")
+    scene, skin, fur = lit_sphere(blender, "plain")
 
     def world_lights():
         return [tuple(round(i.default_value, 3) for i in n.inputs[:3]) for n in fur.pelt.lights.nodes
