@@ -29,7 +29,6 @@ BASELINE = "98d4cd2"
 def child(tree: Path, size: int, samples: int) -> None:
     """In a fresh process: the demo's scene from ``tree``'s own scripts, Pelt installed from ``tree``;
     prints one JSON line with the first and second render's seconds."""
-    sys.path.insert(0, str(ROOT))
     from devtools.blender import ROOT as _  # noqa: F401  (sets the user folder before bpy)
     from devtools.scenes import demo_bear, eevee, render
     scene, _bear, _fur, _demo = demo_bear(None, "--resolution", str(size), "--samples", str(samples), tree=tree)
@@ -74,17 +73,15 @@ def main(argv=None):
         times = dict((name, run(tree, args.size, args.samples)) for name, tree in (order if k % 2 == 0 else order[::-1]))
         pairs.append(times)
         print(f"round {k + 1}: this checkout {times['now']}, baseline {times['baseline']}", flush=True)
-    ratio = {key: float(np.median([p["now"][key] / p["baseline"][key] for p in pairs])) for key in ("first", "second")}
-    spread = {key: (min(p["now"][key] / p["baseline"][key] for p in pairs), max(p["now"][key] / p["baseline"][key] for p in pairs))
-              for key in ("first", "second")}
+    ratios = {key: [p["now"][key] / p["baseline"][key] for p in pairs] for key in ("first", "second")}
+    cell = {key: f"{np.median(r):.2f}× ({min(r):.2f}–{max(r):.2f})" for key, r in ratios.items()}
     report = Report("light_cost", command_line("benchmarks.light_cost", argv if argv is not None else sys.argv[1:]), args.out)
     report.line(f"The demo's bear with its default coat, {args.size} px, EEVEE {args.samples} samples, frame 1: this checkout "
                 f"({head}) against {args.baseline}, each in a fresh process, {args.rounds} rounds in alternating order; "
                 "median of the paired ratios (min–max).")
     report.line()
     report.table(["render", "this checkout / baseline"], [
-        ("first (compiles the shaders)", f"{ratio['first']:.2f}× ({spread['first'][0]:.2f}–{spread['first'][1]:.2f})"),
-        ("second (the same frame again)", f"{ratio['second']:.2f}× ({spread['second'][0]:.2f}–{spread['second'][1]:.2f})")])
+        ("first (compiles the shaders)", cell["first"]), ("second (the same frame again)", cell["second"])])
     report.write()
     return 0
 

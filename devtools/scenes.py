@@ -292,25 +292,31 @@ def front_stage():
     return scene
 
 
+def issue_24_sun(scene):
+    """Issue 24's sun (energy 5, 1 degree wide), linked into ``scene``; returns it. Its light travels
+    along its -Z: tilted 30 degrees off straight down (60 down from the horizon), from the camera's
+    side and the right."""
+    import math
+    import bpy
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    scene.collection.objects.link(sun)
+    sun.data.energy, sun.data.angle = 5.0, math.radians(1.0)
+    sun.rotation_euler = (math.radians(30.0), 0.0, math.radians(30.0))
+    return sun
+
+
 def shade_stage(pelt, fins=True, shells=16):
     """Issue 24's scene, which no other test tuned: a smooth UV sphere (48 x 24) with the bear coat at
     ``shells`` fixed shells, made before any light; then a sun 60 degrees down (energy 5), a dim world
     (0.02) and a 1.8-unit plane, hidden from the camera, whose shadow covers the left third of the
     sphere. Returns (scene, sphere, coat, sun, occluder); the occluder starts hidden from renders."""
-    import math
     import bpy
     from mathutils import Vector
     scene = front_stage()
     skin = skin_sphere(48, 24, colour=(0.035, 0.022, 0.014))
     bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=shells, auto_shells=False, fins=fins)
     fur = pelt.addon.coat.owners.coat_of(skin)
-    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
-    scene.collection.objects.link(sun)
-    sun.data.energy = 5.0
-    sun.data.angle = math.radians(1.0)
-    # light travels along the sun's -Z: tilted 30 degrees off straight down (60 down from the horizon),
-    # from the camera's side and the right
-    sun.rotation_euler = (math.radians(30.0), 0.0, math.radians(30.0))
+    sun = issue_24_sun(scene)
     black_world(scene)
     for node in scene.world.node_tree.nodes if scene.world.node_tree else ():
         if node.bl_idname == "ShaderNodeBackground":
@@ -374,16 +380,12 @@ def world_lit_sphere(pelt, light="hdri", **fur):
     specular would show between the strands as the brightest spot) and the bear coat (``fur``: Add
     Fur's settings), lit by ``light``: the HDRI alone, one sun (issue 24's: 30 degrees off straight
     down, energy 5, no world light), or "plain" (the factory world's grey). Returns (scene, sphere, coat)."""
-    import math
     import bpy
     scene = front_stage()
     if light == "hdri":
         hdri_world(scene, HDRI, strength=1.0, turn_degrees=HDRI_TURN)
     elif light == "sun":
-        sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
-        scene.collection.objects.link(sun)
-        sun.data.energy, sun.data.angle = 5.0, math.radians(1.0)
-        sun.rotation_euler = (math.radians(30.0), 0.0, math.radians(30.0))
+        issue_24_sun(scene)
         black_world(scene)
     skin = skin_sphere(48, 24, colour=(0.035, 0.022, 0.014))
     bsdf = skin.data.materials[0].node_tree.nodes["Principled BSDF"]

@@ -282,21 +282,29 @@ def sheen_and_diffuse(scene, fur, engine, samples, off=None):
     return sheen, metrics.luminance(off[..., :3]), on, off
 
 
+def shadow_pair(engine, fins_alone=False):
+    """Issue 24's scene (shade_stage) with direct light only, rendered without and then with the
+    occluder: (scene, coat, sun, samples, free, occluded), each of the two sheen_and_diffuse's answer.
+    Cycles' bounce light reaches every diffuse closure (the sheen's carrier too), about 17 % of this
+    sheen, shadow or not, while the shadow factor is about the lamps."""
+    from devtools.scenes import fins_only, shade_stage
+    samples = 3 if engine == "EEVEE" else 32
+    scene, _skin, fur, sun, occluder = shade_stage(PELT)
+    scene.cycles.diffuse_bounces = scene.cycles.transmission_bounces = 0
+    if fins_alone:
+        fins_only(PELT, fur)
+    free = sheen_and_diffuse(scene, fur, engine, samples)
+    occluder.hide_render = False
+    return scene, fur, sun, samples, free, sheen_and_diffuse(scene, fur, engine, samples)
+
+
 @pytest.mark.render
 @pytest.mark.parametrize("engine", ["EEVEE", "CYCLES"])
 def test_sheen_obeys_shadows(engine):
     # Issue 24's scene (the bear's default coat, fins on): a plane hidden from the camera shades the
     # sphere's left third. In the cast shadow the sheen falls to at most 30 % of the unshadowed sheen,
     # the lit part keeps the unshadowed sheen within 10 %, and Sheen in Shadow blends the two linearly.
-    from devtools.scenes import shade_stage
-    samples = 3 if engine == "EEVEE" else 32
-    scene, _skin, fur, _sun, occluder = shade_stage(PELT)
-    # direct light only: the shadow factor is about the lamps; Cycles' bounce light reaches every
-    # diffuse closure (the sheen's carrier too), about 17 % of this sheen, shadow or not
-    scene.cycles.diffuse_bounces = scene.cycles.transmission_bounces = 0
-    free, _, lit_free, _ = sheen_and_diffuse(scene, fur, engine, samples)
-    occluder.hide_render = False
-    shaded, _, lit_occ, dark = sheen_and_diffuse(scene, fur, engine, samples)
+    scene, fur, _sun, samples, (free, _, lit_free, _), (shaded, _, lit_occ, dark) = shadow_pair(engine)
     fur_px = lit_free[..., 3] > 0.5
     ratio = metrics.luminance(lit_occ[..., :3]) / np.maximum(metrics.luminance(lit_free[..., :3]), 1e-6)
     shadow = fur_px & (ratio < 0.3) & (free > 0.01)
@@ -324,14 +332,7 @@ def test_fins_take_the_cast_shadow_and_the_world_light(engine):
     # The same scene with the shells hidden: the fins' diffuse and their sheen in the cast shadow are
     # at most 30 % of their unshadowed values (fins once emitted the lamps' unshadowed light, which
     # kept a lit, shining rim in the shade), and the dim world still reaches them there.
-    from devtools.scenes import fins_only, shade_stage
-    samples = 3 if engine == "EEVEE" else 32
-    scene, _skin, fur, sun, occluder = shade_stage(PELT)
-    scene.cycles.diffuse_bounces = scene.cycles.transmission_bounces = 0
-    fins_only(PELT, fur)
-    free, diffuse_free, on_free, _ = sheen_and_diffuse(scene, fur, engine, samples)
-    occluder.hide_render = False
-    shaded, diffuse_occ, _, _ = sheen_and_diffuse(scene, fur, engine, samples)
+    scene, fur, sun, samples, (free, diffuse_free, on_free, _), (shaded, diffuse_occ, _, _) = shadow_pair(engine, fins_alone=True)
     fins = on_free[..., 3] > 0.05
     columns = np.arange(fins.shape[1])[None, :]
     shadow = fins & (columns < 0.35 * fins.shape[1]) & (diffuse_free > 1e-4)
