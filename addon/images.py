@@ -41,6 +41,11 @@ def bake_textures(label: str, textures, lod: int = 0, existing=None) -> dict:
     """Make or update one coat's texture images. Shell slices go four to an 8-bit RGBA image (one slice a
     channel, so each keeps its own mip chain). ``existing`` ({"shells": [...], "fin", "color"}) are the
     coat's own images to rewrite in place; anything else is made new, named after ``label``."""
+    return furgen.run_steps(bake_texture_steps(label, textures, lod, existing))
+
+
+def bake_texture_steps(label: str, textures, lod: int = 0, existing=None):
+    """:func:`bake_textures` in steps, an image a step (yields the fraction done, returns its result)."""
     existing = existing or {}
 
     def level(image):   # mip level ``lod``, or the smallest there is
@@ -53,22 +58,26 @@ def bake_textures(label: str, textures, lod: int = 0, existing=None) -> dict:
     count, res = shells.shape[0], shells.shape[1]
     per = A.SLICES_PER_IMAGE
     groups = -(-count // per)
-    padded = np.zeros((groups * per, res, res), np.float32)
-    padded[:count] = shells[..., 3]
     old = list(existing.get("shells", ()))
-    images = []
+    images, depths = [], []
     for g in range(groups):
+        block = np.zeros((per, res, res), np.float32)   # the last image's unused channels stay 0
+        alpha = shells[g * per:(g + 1) * per, ..., 3]
+        block[:len(alpha)] = alpha
         im = _image(f"Pelt {label} Shells {g}", res, res, existing=old[g] if g < len(old) else None)
-        _write(im, np.moveaxis(padded[g * per:(g + 1) * per], 0, -1), f"Shells {g}")
+        _write(im, np.moveaxis(block, 0, -1), f"Shells {g}")
         images.append(im)
+        codes = np.rint(np.clip(block[:len(alpha)], 0.0, 1.0) * 255.0).astype(np.uint8)   # as the 8-bit image holds them
+        depths.append(furgen.slice_depths_8bit(codes))
+        yield (g + 1) / (groups + 2)
     fin_im = _image(f"Pelt {label} Fin", fin.shape[1], fin.shape[0], existing=existing.get("fin"))
     _write(fin_im, fin, "Fin")
+    yield (groups + 1) / (groups + 2)
     color_im = _image(f"Pelt {label} Color", color.shape[1], color.shape[0], existing=existing.get("color"))
     _write(color_im, color, "Color")
     nbytes = sum(im.size[0] * im.size[1] * 4 for im in (*images, fin_im, color_im))
-    codes = np.rint(np.clip(padded[:count], 0.0, 1.0) * 255.0).astype(np.uint8)   # as the 8-bit images hold them
     return {"shells": images, "fin": fin_im, "color": color_im, "bytes": nbytes, "slices": count,
-            "mean_brightness": float(color[..., 0].mean()), "depths": furgen.slice_depths_8bit(codes)}
+            "mean_brightness": float(color[..., 0].mean()), "depths": np.concatenate(depths)}
 
 
 def bake_lut(label: str, size: int, shininess: float, existing=None):

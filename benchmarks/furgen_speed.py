@@ -2,8 +2,8 @@
 
     .venv/bin/python -m benchmarks.furgen_speed [--quick] [--out DIR]
 
-Targets (issue 3, this 2-core machine): bear preset <= 1.0 s and ratio <= 30; time linear in
-shells x strands (not shells x texels x strands); peak memory <= 3x the output size. Writes
+Targets (this 2-core machine): bear preset <= 0.5 s and ratio <= 15 (issue 28; issue 3 asked for 1.0 s
+and 30); time linear in shells x strands (not shells x texels x strands); peak memory <= 3x the output. Writes
 DIR/furgen_speed.md (default benchmarks/results).
 """
 
@@ -17,6 +17,9 @@ import numpy as np
 
 import furgen
 from devtools.results import Report, command_line
+
+
+GOAL_SECONDS, GOAL_RATIO = 0.5, 15   # issue 28
 
 
 def baseline(params):
@@ -55,6 +58,7 @@ def main(argv=None):
     gen = float(np.median([g for g, _ in pairs]))
     base = float(np.median([b for _, b in pairs]))
     ratio = float(np.median([g / b for g, b in pairs]))
+    verdict = "met" if gen <= GOAL_SECONDS and ratio <= GOAL_RATIO else "missed"
     out_bytes = baseline(bear)[1]
     tracemalloc.start()
     furgen.generate(bear, rng=0)
@@ -62,7 +66,7 @@ def main(argv=None):
     tracemalloc.stop()
     report.line(f"Bear preset ({bear.shells} shells at {bear.resolution}², {bear.strand_count} hairs a tile): generate "
                 f"{gen:.3f} s against a same-size fill's {base:.4f} s (medians of {len(pairs)} alternating runs), median paired "
-                f"ratio {ratio:.1f} (targets: at most 1.0 s and 30); peak memory {peak / 2**20:.0f} MiB = "
+                f"ratio {ratio:.1f} (goals: at most {GOAL_SECONDS} s and {GOAL_RATIO}: {verdict}); peak memory {peak / 2**20:.0f} MiB = "
                 f"{peak / out_bytes:.2f} × the output's {out_bytes / 2**20:.0f} MiB (target at most 3).")
     report.line()
     shells_grid = (8, 32) if args.quick else (8, 16, 32, 64)

@@ -7,8 +7,8 @@ own, as Blender would make it (the live timer's steps are driven directly, as ti
 background mode): a property update through RNA (a strand setting, the seed, a colour, a shell count,
 the Preset), every step of the live rebake that follows, and the operators (Add Fur, Bake Textures,
 Apply Preset), both as a script calls them (execute: the bake at once) and as a click does (invoke:
-the settings at once, the bake in timer steps). The bar is one second a call at the bear preset, for
-everything a user's clicks and drags wait for.
+the settings at once, the bake in timer steps). The goal (issue 28) is at most 0.25 s a call at the
+bear preset, for everything a user's clicks and drags wait for.
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ def drain(live):
 
 
 REPORT = None   # this run's report (main makes it)
+GOAL = 0.25     # seconds: the longest a click or a drag may wait (issue 28)
 
 
 def main(argv=None):
@@ -108,7 +109,7 @@ def main(argv=None):
     REPORT.line(f"The longest single call on Blender's UI thread, on the demo's bear ({len(bear.data.vertices):,} skin vertices, "
                 f"preset {args.preset}), each call timed {args.repeat} times; *operator:* rows are a script's call (the whole "
                 f"bake at once), every other row is what a click or a drag waits for. Longest of those: {worst[0]}, "
-                f"{worst[1]:.3f} s.")
+                f"{worst[1]:.3f} s (goal: at most {GOAL} s: {'met' if worst[1] <= GOAL else 'missed'}).")
     REPORT.line()
     REPORT.table(["call", "longest (s)", "calls timed"], [(what, f"{longest:.3f}", n) for what, longest, n in rows])
     REPORT.write()

@@ -3,19 +3,21 @@
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
 from .params import SPECS, FurParams
 from .steps import run_steps, scaled
-from .strands import Strands, _take, place_strands
+from .strands import Strands, _take, place_strands_steps
 
 __all__ = ["FurTextures", "generate", "generate_steps", "estimate_bytes", "shell_heights", "fin_height_texels"]
 
 # Elements of footprint work per block: bounds the working memory (about 80 bytes an element).
 _BLOCK = 1 << 20
 _BIG_RADIUS = 256.0  # texels; beyond this the ramp's grid sum equals its integral to < 0.1 %
+WORKERS = 2          # threads rasterising slices at once; the result does not depend on it
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,7 @@ def estimate_bytes(params: FurParams) -> int:
     out = (params.shells * res * res + res * res + fin_height_texels(params) * res) * 16
     out += params.lut_size ** 2 * 16
     strands = params.strand_count * 12 * 8
-    working = _BLOCK * 80 + 3 * 8 * _slice_chunk(params) * res * res
+    working = min(WORKERS, _slice_chunk(params)) * _BLOCK * 80 + 3 * 8 * _slice_chunk(params) * res * res   # a chunk's sums
     return out + strands + working
 
 
@@ -100,7 +102,8 @@ def _ramp(r: np.ndarray):
 
 
 def _splat_2d(cx, cy, r, res):
-    """Yield (strand index, flat texel index, coverage weight) blocks for discs at texel coordinates.
+    """Yield (strand indices, texels a strand, flat texel index, coverage weight) blocks for discs at
+    texel coordinates: each block's entries run strand by strand, ``per`` of them a strand.
 
     Each strand's weights sum to pi r^2 exactly (its true area in texels), whatever its size or position.
     """
@@ -110,6 +113,7 @@ def _splat_2d(cx, cy, r, res):
     for k in np.unique(K):
         sel = np.flatnonzero(K == k)
         o = np.arange(-k + 1, k + 1, dtype=np.float64)
+        offsets = np.arange(-k + 1, k + 1, dtype=np.int64)
         per_strand = (2 * k) ** 2
         rows = 2 * k if per_strand <= _BLOCK else max(1, _BLOCK // (2 * k))
         step = max(1, _BLOCK // per_strand)
@@ -117,29 +121,42 @@ def _splat_2d(cx, cy, r, res):
             s = sel[s0:s0 + step]
             bx = np.floor(cx[s] - 0.5)
             by = np.floor(cy[s] - 0.5)
-            dx = bx[:, None] + o + 0.5 - cx[s][:, None]          # (n, 2k)
-            dy = by[:, None] + o + 0.5 - cy[s][:, None]
-            ix = (bx[:, None].astype(np.int64) + o.astype(np.int64)) % res
-            iy = (by[:, None].astype(np.int64) + o.astype(np.int64)) % res
-            ak = a[s][:, None, None]
+            ix = _wrap(bx.astype(np.int64)[:, None] + offsets, res)
+            iy = _wrap(by.astype(np.int64)[:, None] + offsets, res) * res
             whole = rows == 2 * k
             if whole:
-                d = np.sqrt(dy[:, :, None] ** 2 + dx[:, None, :] ** 2)
-                w = _clip01(np.subtract(ak, d, out=d))
+                # Strands run along the last axis while the footprint is computed (numpy's inner loops
+                # are then long), and are moved to the front once, for the per-strand sum and the
+                # strand-by-strand order of the entries.
+                dx = bx + o[:, None] + 0.5 - cx[s]                 # (2k, n)
+                dy = by + o[:, None] + 0.5 - cy[s]
+                d = np.square(dy)[:, None, :] + np.square(dx)[None, :, :]
+                w = _clip01(np.subtract(a[s], np.sqrt(d, out=d), out=d))
                 if k == 1:   # sub-texel discs: separable tent, exact centroid
                     small = r[s] * r[s] < 1.0 / 3.0
                     if small.any():
-                        tent = _clip01(1.0 - np.abs(dy))[:, :, None] * _clip01(1.0 - np.abs(dx))[:, None, :]
-                        w[small] = tent[small]
+                        tent = _clip01(1.0 - np.abs(dy))[:, None, :] * _clip01(1.0 - np.abs(dx))[None, :, :]
+                        w[:, :, small] = tent[:, :, small]
+                w = np.ascontiguousarray(w.transpose(2, 0, 1))
                 w *= (mass[s] / w.sum(axis=(1, 2)))[:, None, None]
-                idx = iy[:, :, None] * res + ix[:, None, :]
-                yield np.broadcast_to(s[:, None, None], w.shape).ravel(), idx.ravel(), w.ravel()
+                idx = iy[:, :, None] + ix[:, None, :]
+                yield s, per_strand, idx.ravel(), w.ravel()
             else:  # a huge disc: row blocks, and the ramp's integral is exact enough to skip renormalising
+                dx = bx[:, None] + o + 0.5 - cx[s][:, None]          # (n, 2k)
+                dy = by[:, None] + o + 0.5 - cy[s][:, None]
+                ak = a[s][:, None, None]
                 for r0 in range(0, 2 * k, rows):
                     d = np.sqrt(dy[:, r0:r0 + rows, None] ** 2 + dx[:, None, :] ** 2)
                     w = _clip01(np.subtract(ak, d, out=d))
-                    idx = iy[:, r0:r0 + rows, None] * res + ix[:, None, :]
-                    yield np.broadcast_to(s[:, None, None], w.shape).ravel(), idx.ravel(), w.ravel()
+                    idx = iy[:, r0:r0 + rows, None] + ix[:, None, :]
+                    yield s, w.shape[1] * w.shape[2], idx.ravel(), w.ravel()
+
+
+def _wrap(i, res):
+    """``i % res`` for texel indices within one tile of [0, res), in place: a compare, not a division."""
+    i[i < 0] += res
+    i[i >= res] -= res
+    return i
 
 
 def _splat_1d(cx, r, res):
@@ -165,28 +182,54 @@ def _resolve(cov, wm, wmt, params: FurParams, fallback_t, out):
     """Straight RGBA into ``out`` (layers, texels, 4) from per-layer sums of coverage w, w*b and w*b*t.
 
     Colour is the coverage-weighted mean of lerp(root, tip, t) * b over the hairs in a texel; empty
-    texels take their layer's mean hair colour so that filtering shows no dark fringes.
+    texels take their layer's mean hair colour so that filtering shows no dark fringes. Only covered
+    texels are computed one by one (most of a slice is empty); the rest take their layer's value at once.
     """
     root = np.asarray(params.root_color, dtype=np.float32)
     tip = np.asarray(params.tip_color, dtype=np.float32)
     total = cov.sum(axis=1)
     mean_b = np.where(total > 0, wm.sum(axis=1) / np.maximum(total, 1e-300), 1.0 - 0.5 * params.color_variation)
     mean_tb = np.where(total > 0, wmt.sum(axis=1) / np.maximum(total, 1e-300), mean_b * fallback_t)
-    has = cov > 0
-    cov32 = cov.astype(np.float32)
-    b = np.empty(cov.shape, dtype=np.float32)
-    tb = np.empty(cov.shape, dtype=np.float32)
-    b[:] = mean_b.astype(np.float32)[:, None]
-    tb[:] = mean_tb.astype(np.float32)[:, None]
-    np.divide(wm, cov, out=b, where=has, casting="unsafe")    # straight into float32: no copies
-    np.divide(wmt, cov, out=tb, where=has, casting="unsafe")
-    channel = np.empty_like(b)
+    covered = np.flatnonzero(cov > 0)
+    cov_c = cov.ravel()[covered]
+    # float64 quotients rounded once to float32, then the same float32 arithmetic for either kind of texel
+    b = (wm.ravel()[covered] / cov_c).astype(np.float32)
+    tb = (wmt.ravel()[covered] / cov_c).astype(np.float32)
+    empty_b = mean_b.astype(np.float32)
+    empty_tb = mean_tb.astype(np.float32)
+    empty = np.zeros((len(cov), 4), dtype=np.float32)
+    texel = np.empty((len(covered), 4), dtype=np.float32)
     for c in range(3):
-        np.multiply(b, root[c], out=channel)
-        channel += (tip[c] - root[c]) * tb
-        _clip01(channel)
-        out[..., c] = channel
-    np.minimum(cov32, 1.0, out=out[..., 3])
+        for value, bb, tt in ((texel[:, c], b, tb), (empty[:, c], empty_b, empty_tb)):
+            channel = bb * root[c]
+            channel += (tip[c] - root[c]) * tt
+            value[:] = _clip01(channel)
+    np.minimum(cov_c.astype(np.float32), 1.0, out=texel[:, 3])
+    # an RGBA texel moved as one 16-byte item: a fill and a scatter of whole texels, not of channels
+    whole = out.reshape(len(cov), -1).view(np.complex128)
+    whole[:] = empty.view(np.complex128)
+    whole.reshape(-1)[covered] = texel.view(np.complex128)[:, 0]
+
+
+def _slice_sums(strands: Strands, height, brightness, scale, res):
+    """Per-texel sums of one slice, each (texels,) float64: coverage w, w * brightness and
+    w * brightness * t over the strands crossing ``height``."""
+    who, t, xy, diameter = strands.at_height(height)
+    xy = xy * scale
+    radius = diameter * (0.5 * scale)
+    live = radius > 0
+    who, t, xy, radius = who[live], t[live], xy[live], radius[live]
+    if not len(who):
+        return np.zeros(res * res), np.zeros(res * res), np.zeros(res * res)
+    blocks = list(_splat_2d(xy[:, 0], xy[:, 1], radius, res))
+    flat = np.concatenate([b[2] for b in blocks])
+    w = np.concatenate([b[3] for b in blocks])
+    per_entry = lambda values: np.concatenate([np.repeat(values[b[0]], b[1]) for b in blocks])  # noqa: E731
+    cov = np.bincount(flat, w, res * res)
+    w *= per_entry(brightness[who])
+    wm = np.bincount(flat, w, res * res)
+    w *= per_entry(t)
+    return cov, wm, np.bincount(flat, w, res * res)
 
 
 def _rasterise_shells(strands: Strands, params: FurParams):
@@ -194,53 +237,55 @@ def _rasterise_shells(strands: Strands, params: FurParams):
 
 
 def _shell_steps(strands: Strands, params: FurParams):
-    """The shell slices and colour map, a chunk of slices a step (yields the fraction done)."""
+    """The shell slices and colour map, a slice a step (yields the fraction done).
+
+    Slices are independent until the colour map's union, so ``WORKERS`` threads take one each (numpy
+    lets go of the interpreter in the heavy calls); a slice's sums stay within its own texels, small
+    enough to stay in cache. The union and the colour sums fold in a chunk of slices at a time, in
+    slice order, so the result is the same bytes whatever the threads' timing.
+    """
     res = params.resolution
+    texels = res * res
     scale = res / params.tile_size
     heights = shell_heights(params)
+    fallback_t = heights / max(params.max_height, 1e-300)
     brightness = 1.0 - params.color_variation * strands.shade
     shells = np.empty((params.shells, res, res, 4), dtype=np.float32)
-    union = np.zeros(res * res)  # running product of transparency
+    union = np.zeros(texels)  # running product of transparency
     union[:] = 1.0
-    bright_sum = np.zeros(res * res)
-    cov_sum = np.zeros(res * res)
+    bright_sum = np.zeros(texels)
+    cov_sum = np.zeros(texels)
     chunk = _slice_chunk(params)
-    for k0 in range(0, params.shells, chunk):
-        k1 = min(params.shells, k0 + chunk)
-        parts = [strands.at_height(h) for h in heights[k0:k1]]
-        layer = np.concatenate([np.full(len(p[0]), j, dtype=np.int64) for j, p in enumerate(parts)])
-        who = np.concatenate([p[0] for p in parts])
-        t = np.concatenate([p[1] for p in parts])
-        xy = np.concatenate([p[2] for p in parts]) * scale if len(who) else np.zeros((0, 2))
-        radius = np.concatenate([p[3] for p in parts]) * (0.5 * scale)
-        live = radius > 0
-        layer, who, t, xy, radius = layer[live], who[live], t[live], xy[live], radius[live]
-        n_tex = (k1 - k0) * res * res
-        if len(who):
-            blocks = list(_splat_2d(xy[:, 0], xy[:, 1], radius, res))
-            s = np.concatenate([b[0] for b in blocks])
-            flat = np.concatenate([b[1] for b in blocks])
-            flat += (layer * (res * res))[s]          # per-crossing values first: one gather each
-            w = np.concatenate([b[2] for b in blocks])
-            cov = np.bincount(flat, w, n_tex)
-            w *= brightness[who][s]
-            wm = np.bincount(flat, w, n_tex)
-            w *= t[s]
-            wmt = np.bincount(flat, w, n_tex)
-            del blocks, s, flat, w
-        else:
-            cov = np.zeros(n_tex)
-            wm = np.zeros(n_tex)
-            wmt = np.zeros(n_tex)
-        cov = cov.reshape(k1 - k0, res * res)
-        wm = wm.reshape(k1 - k0, res * res)
-        wmt = wmt.reshape(k1 - k0, res * res)
-        fallback_t = heights[k0:k1] / max(params.max_height, 1e-300)
-        _resolve(cov, wm, wmt, params, fallback_t, shells[k0:k1].reshape(k1 - k0, res * res, 4))
-        union *= np.prod(1.0 - np.minimum(cov, 1.0), axis=0)
-        bright_sum += wm.sum(axis=0)
-        cov_sum += cov.sum(axis=0)
-        yield k1 / params.shells
+
+    def one_slice(k):   # the slice's sums (coverage w, w * brightness, w * brightness * t), resolved
+        sums = _slice_sums(strands, heights[k], brightness, scale, res)
+        _resolve(*(a[None] for a in sums), params, fallback_t[k:k + 1], shells[k].reshape(1, texels, 4))
+        return sums
+
+    with ThreadPoolExecutor(WORKERS) as pool:
+        for k0 in range(0, params.shells, chunk):
+            k1 = min(params.shells, k0 + chunk)
+            work = [pool.submit(one_slice, k) for k in range(k0, k1)]
+            try:
+                for k, slice_done in enumerate(work, start=k0 + 1):
+                    slice_done.result()
+                    yield k / params.shells
+            finally:   # abandoned (a newer rebake took over) or failed: start nothing more
+                for w in work:
+                    w.cancel()
+            cov = [w.result()[0] for w in work]
+            wm = [w.result()[1] for w in work]
+            del work
+            # the chunk's transparency product and sums, row by row as a reduction over its layers
+            # takes them (numpy's own reduction over the first axis is slow), then folded into the totals
+            clear, bright, covered = _clip01(1.0 - cov[0]), wm[0].copy(), cov[0].copy()
+            for j in range(1, k1 - k0):
+                clear *= _clip01(1.0 - cov[j])
+                bright += wm[j]
+                covered += cov[j]
+            union *= clear
+            bright_sum += bright
+            cov_sum += covered
     has = cov_sum > 0
     mean_bright = bright_sum.sum() / cov_sum.sum() if has.any() else 1.0 - 0.5 * params.color_variation
     b = np.where(has, bright_sum / np.where(has, cov_sum, 1.0), mean_bright)
@@ -323,8 +368,7 @@ def generate_steps(params: FurParams, rng=None):
     from .lut import anisotropic_lut
 
     _check_memory(params)
-    strands = place_strands(params, rng)
-    yield 0.1
+    strands = yield from scaled(place_strands_steps(params, rng), 0.0, 0.1)
     shells, color = yield from scaled(_shell_steps(strands, params), 0.1, 0.85)
     fin = _rasterise_fin(strands, params)
     yield 0.95

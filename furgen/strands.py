@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from .params import SPECS, FurParams
+from .steps import run_steps, scaled
 
-__all__ = ["Strands", "place_strands", "resolve_rng", "blue_noise", "mean_lean"]
+__all__ = ["Strands", "place_strands", "place_strands_steps", "resolve_rng", "blue_noise", "blue_noise_steps", "mean_lean"]
 
 # Order of the per-strand random streams: fixed, so adding a field never changes the others' draws.
 _STREAMS = ("placement", "thickness_base", "thickness_tip", "length", "tilt", "azimuth",
@@ -63,7 +66,7 @@ class Strands:
     @property
     def reach(self) -> np.ndarray:
         """Height of each tip above the skin."""
-        return self.length * np.cos(self.tilt)
+        return self.length * self._trig["cos_tilt"]
 
     def center(self, t) -> np.ndarray:
         """Centre line at fraction ``t`` of each strand's length: (n, m, 3) for t of shape (m,) or (n, m).
@@ -76,22 +79,35 @@ class Strands:
         t = np.asarray(t, dtype=np.float64)
         if t.ndim == 1:
             t = np.broadcast_to(t, (len(self), len(t)))
-        c = lambda a: a[:, None]  # noqa: E731 - column view
-        along = c(self.length) * t
-        lean = along * c(np.sin(self.tilt))
-        angle = c(self.curl_phase) + 2 * np.pi * c(self.curl_turns) * t
-        radius = c(self.curl_radius)
-        x = c(self.root[:, 0]) + lean * c(np.cos(self.azimuth)) + radius * (np.cos(angle) - c(np.cos(self.curl_phase)))
-        y = c(self.root[:, 1]) + lean * c(np.sin(self.azimuth)) + radius * (np.sin(angle) - c(np.sin(self.curl_phase)))
-        z = along * c(np.cos(self.tilt))
-        return np.stack([x - z * self.shear[0], y - z * self.shear[1], z], axis=-1)
+        return np.stack(self._line(t, lambda a: a[:, None]), axis=-1)
+
+    @cached_property
+    def _trig(self) -> dict:
+        """Each strand's sines and cosines, taken once for every slice and point that needs them."""
+        return {"sin_tilt": np.sin(self.tilt), "cos_tilt": np.cos(self.tilt), "cos_azimuth": np.cos(self.azimuth),
+                "sin_azimuth": np.sin(self.azimuth), "cos_phase": np.cos(self.curl_phase),
+                "sin_phase": np.sin(self.curl_phase)}
+
+    def _line(self, t, pick):
+        """x, y, z of the centre line (see :meth:`center`) at ``t``, for the strands that ``pick`` takes
+        out of each per-strand array (a column view of all of them, or a subset)."""
+        trig = self._trig
+        along = pick(self.length) * t
+        lean = along * pick(trig["sin_tilt"])
+        angle = pick(self.curl_phase) + 2 * np.pi * pick(self.curl_turns) * t
+        radius = pick(self.curl_radius)
+        x = pick(self.root[:, 0]) + lean * pick(trig["cos_azimuth"]) + radius * (np.cos(angle) - pick(trig["cos_phase"]))
+        y = pick(self.root[:, 1]) + lean * pick(trig["sin_azimuth"]) + radius * (np.sin(angle) - pick(trig["sin_phase"]))
+        z = along * pick(trig["cos_tilt"])
+        return x - z * self.shear[0], y - z * self.shear[1], z
 
     def thickness(self, t) -> np.ndarray:
         t = np.asarray(t, dtype=np.float64)
         return self.thickness_base[:, None] + (self.thickness_tip - self.thickness_base)[:, None] * t
 
     def at_height(self, h: float):
-        """Where each strand crosses height ``h``: (alive mask, t, xy wrapped into the tile, diameter)."""
+        """Where each strand crosses height ``h``: (indices of the strands that reach it, their t, xy
+        wrapped into the tile (m, 2), diameter)."""
         reach = self.reach
         alive = (reach >= h) & (self.length > 0)
         if h <= 0:
@@ -100,10 +116,11 @@ class Strands:
             safe = np.where(alive, reach, 1.0)
             t = np.where(alive, np.minimum(h / safe, 1.0), 0.0)
         idx = np.flatnonzero(alive)
-        sub = _take(self, idx)
-        tt = t[idx][:, None]
-        xy = sub.center(tt)[:, 0, :2] % self.tile_size
-        return idx, t[idx], xy, sub.thickness(tt)[:, 0]
+        tt = t[idx]
+        x, y, _ = self._line(tt, lambda a: a[idx])
+        xy = np.stack([x, y], axis=-1) % self.tile_size
+        base = self.thickness_base[idx]
+        return idx, tt, xy, base + (self.thickness_tip[idx] - base) * tt
 
 
 def _take(s: Strands, idx) -> Strands:
@@ -129,7 +146,14 @@ def mean_lean(length, tilt, azimuth) -> np.ndarray:
 
 
 def blue_noise(count: int, seed: np.random.SeedSequence) -> np.ndarray:
-    """``count`` points in the unit torus with Poisson-disk spacing (no clumps, no grid).
+    """``count`` points in the unit torus with Poisson-disk spacing (no clumps, no grid); see
+    :func:`blue_noise_steps`."""
+    return run_steps(blue_noise_steps(count, seed))
+
+
+def blue_noise_steps(count: int, seed: np.random.SeedSequence):
+    """:func:`blue_noise` in steps, one round of dart throwing a step (yields the fraction done,
+    returns the points).
 
     Parallel dart throwing on a cell grid (Wei 2008): cells small enough to hold one point, processed in
     phases whose cells are farther apart than the disk radius, so every candidate of a phase is checked
@@ -151,28 +175,42 @@ def blue_noise(count: int, seed: np.random.SeedSequence) -> np.ndarray:
     ii, jj = np.meshgrid(np.arange(g), np.arange(g), indexing="ij")
     di, dj = (np.array(d)[None, :] for d in zip(*[(a, b) for a in range(-reach, reach + 1)
                                                     for b in range(-reach, reach + 1) if a or b]))
+    wrap = np.arange(-reach, g + reach) % g   # cell index on the torus, looked up rather than divided
     phases = []   # each phase's cells (flat) and, per cell, its neighbour cells on the torus
     for a in range(period):
         for b in range(period):
             ci, cj = ii[a::period, b::period].ravel(), jj[a::period, b::period].ravel()
-            phases.append((ci, cj, ci * g + cj, ((ci[:, None] + di) % g) * g + (cj[:, None] + dj) % g))
+            phases.append((ci, cj, ci * g + cj, wrap[ci[:, None] + di + reach] * g + wrap[cj[:, None] + dj + reach]))
     r2 = r * r
-    for _ in range(10):
-        for ci, cj, flat, around in phases:
-            empty = np.isnan(px[flat])
-            ci, cj, flat, near = ci[empty], cj[empty], flat[empty], around[empty]
-            if not len(ci):
-                continue
-            cx = (ci + placement.random(len(ci))) * cell
-            cy = (cj + placement.random(len(ci))) * cell
-            # every neighbour of every candidate at once (candidates x neighbour cells)
-            dx = np.abs(cx[:, None] - px[near])
-            dy = np.abs(cy[:, None] - py[near])
-            dx = np.minimum(dx, 1.0 - dx)
-            dy = np.minimum(dy, 1.0 - dy)
-            ok = ~(dx * dx + dy * dy < r2).any(axis=1)   # NaN neighbours compare False: no conflict
-            px[flat[ok]] = cx[ok]
-            py[flat[ok]] = cy[ok]
+
+    def clear(cx, cy, near):
+        """Candidates that no placed neighbour is within r of (candidates x neighbour cells at once)."""
+        dx = np.abs(cx[:, None] - px[near])
+        dy = np.abs(cy[:, None] - py[near])
+        dx = np.minimum(dx, 1.0 - dx)
+        dy = np.minimum(dy, 1.0 - dy)
+        return ~(dx * dx + dy * dy < r2).any(axis=1)   # NaN neighbours compare False: no conflict
+
+    with ThreadPoolExecutor(2) as pool:
+        for round_ in range(10):
+            for ci, cj, flat, around in phases:
+                empty = np.isnan(px[flat])
+                ci, cj, flat, near = ci[empty], cj[empty], flat[empty], around[empty]
+                if not len(ci):
+                    continue
+                cx = (ci + placement.random(len(ci))) * cell
+                cy = (cj + placement.random(len(ci))) * cell
+                # a phase's cells never neighbour each other, so its candidates are checked in two
+                # halves at once, each against the points placed before this phase
+                if len(ci) >= 1024:
+                    half = len(ci) // 2
+                    late = pool.submit(clear, cx[half:], cy[half:], near[half:])
+                    ok = np.concatenate([clear(cx[:half], cy[:half], near[:half]), late.result()])
+                else:
+                    ok = clear(cx, cy, near)
+                px[flat[ok]] = cx[ok]
+                py[flat[ok]] = cy[ok]
+            yield (round_ + 1) / 10
     px, py = px.reshape(g, g), py.reshape(g, g)
     have = ~np.isnan(px)
     pts = np.stack([px[have], py[have]], axis=1)
@@ -192,9 +230,14 @@ def place_strands(params: FurParams, rng=None) -> Strands:
     rng : int, numpy.random.Generator, numpy.random.SeedSequence or None
         The same seed gives the same strands, bit for bit.
     """
+    return run_steps(place_strands_steps(params, rng))
+
+
+def place_strands_steps(params: FurParams, rng=None):
+    """:func:`place_strands` in steps (yields the fraction done, returns the Strands)."""
     seeds = dict(zip(_STREAMS, resolve_rng(rng).spawn(len(_STREAMS))))
     n = params.strand_count
-    uv = blue_noise(n, seeds["placement"])
+    uv = yield from scaled(blue_noise_steps(n, seeds["placement"]), 0.0, 0.9)
     draw = lambda name: getattr(params, name).sample(SPECS[name], uv, np.random.default_rng(seeds[name]))  # noqa: E731
     tile = params.tile_size
     length = draw("length") * params.max_height

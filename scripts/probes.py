@@ -32,8 +32,8 @@ class Probe:
 PROBES = [
     # --- where hairs land and how they are drawn -----------------------------------------------------
     Probe("hair half a texel off", "furgen/raster.py",
-          "            bx = np.floor(cx[s] - 0.5)\n            by = np.floor(cy[s] - 0.5)\n            dx = bx[:, None] + o + 0.5 - cx[s][:, None]",
-          "            bx = np.floor(cx[s] - 0.5)\n            by = np.floor(cy[s] - 0.5)\n            dx = bx[:, None] + o + 1.0 - cx[s][:, None]",
+          "                dx = bx + o[:, None] + 0.5 - cx[s]                 # (2k, n)",
+          "                dx = bx + o[:, None] + 1.0 - cx[s]                 # (2k, n)",
           ("tests/test_furgen.py::test_a_hair_lands_where_it_is",)),
     Probe("blue noise checks only the nearer neighbours", "furgen/strands.py",
           "for b in range(-reach, reach + 1) if a or b]", "for b in range(-reach, reach) if a or b]",
@@ -537,6 +537,25 @@ PROBES = [
     Probe("README script without the enable line", "README.md",
           "addon_utils.enable(\"bl_ext.user_default.pelt\", default_set=True)   # the bpy module starts with it off\n", "",
           ("tests/test_readme.py::test_readme_command_runs_as_written[BLENDER_USER_RESOURCES=out/blender-user .venv/bin/python my_fur_script.py]",)),
+    # --- issue 28: speed with the same result ------------------------------------------------------------
+    Probe("the threads share one scratch buffer for the sums", "furgen/raster.py",
+          "        sums = _slice_sums(strands, heights[k], brightness, scale, res)\n",
+          "        sums = one_slice.__dict__.setdefault('buf', np.empty((3, texels)))\n"
+          "        sums[:] = _slice_sums(strands, heights[k], brightness, scale, res)\n",
+          ("tests/test_furgen.py::test_the_textures_do_not_depend_on_how_many_threads_draw_them",)),
+    Probe("every thread draws the chunk's first slice", "furgen/raster.py",
+          "            work = [pool.submit(one_slice, k) for k in range(k0, k1)]",
+          "            work = [pool.submit(one_slice, k0) for k in range(k0, k1)]",
+          ("tests/test_furgen.py::test_the_presets_textures_stay_byte_identical",)),
+    Probe("the hair direction averaged on the points and not the corners", "addon/geometry/core.py",
+          'averaged = on_domain(t, unit, "CORNER", "FLOAT_VECTOR")', 'averaged = on_domain(t, unit, "POINT", "FLOAT_VECTOR")',
+          ("tests/test_geometry.py::test_the_demo_coat_keeps_its_pinned_positions",)),
+    Probe("a rebuilt group leaves its users on the stand-in", "shaders/nodetree.py",
+          "            stand_in.user_remap(existing)\n            _remove(stand_in)", "            pass",
+          ("tests/test_workflow.py::test_add_twice_and_rebake_three_times_makes_no_copies",)),
+    Probe("a rebuilt group replaced by its stand-in", "shaders/nodetree.py",
+          "        if built:\n", "        if False:\n",
+          ("tests/test_materials.py::test_lights_group_follows_each_light_with_simple_drivers",)),
 ]
 
 

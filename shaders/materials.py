@@ -18,7 +18,7 @@ from .. import compat
 from .. import settings as S
 from .. import attributes as A
 from . import world
-from .nodetree import Tree, add_driver, interface
+from .nodetree import Tree, add_driver, interface, rebuilds
 
 SHADING_NAME = "Pelt Fur Shading"
 SHADING_VERSION = 18
@@ -191,6 +191,7 @@ def _lut_bilinear(t, lut_image, u, v):
     return mix(fy, mix(fx, taps[0, 0], taps[1, 0]), mix(fx, taps[0, 1], taps[1, 1]))
 
 
+@rebuilds
 def lights_group(name: str, lut_image, scene, existing=None):
     """Per light, the lookup texture's sheen times its unshadowed irradiance (output Sheen) and that
     irradiance (output Irradiance). Each light's direction, colour and strength come through drivers
@@ -318,6 +319,7 @@ def _common(t: Tree, lights, tangent=None, fixed=None):
     return shade, uv, height
 
 
+@rebuilds
 def shell_material(name, image, group_index, slices, color_image, lights, existing=None):
     """Shells whose slice lies in ``image`` (four slices, one per channel). A shell at relative height h
     shows slice round(h * slices) - 1 (shells sit at slice heights), and stands for ``pelt_weight``
@@ -366,6 +368,7 @@ def _red(t, tex_node):
     return sep.outputs[0]
 
 
+@rebuilds
 def fin_material(name, fin_image, color_brightness, lights, existing=None):
     mat = _material(name, existing)
     t = Tree(mat.node_tree)
@@ -389,6 +392,7 @@ def set_fin_brightness(mat, color_brightness):
     mat.node_tree.nodes["Pelt Fur Shading"].inputs["Brightness"].default_value = color_brightness
 
 
+@rebuilds
 def curves_material(name, lights, brightness_attribute="pelt_brightness", existing=None):
     """Hair curves shaded as the coat is (the same diffuse, sheen lookup and look settings), each strand
     lit along its own tangent and opaque: the reference the shells approximate measures geometry, not

@@ -2,6 +2,52 @@
 
 from __future__ import annotations
 
+import functools
+from contextlib import contextmanager
+
+import bpy
+
+
+def _remove(block):
+    (bpy.data.materials if isinstance(block, bpy.types.Material) else bpy.data.node_groups).remove(block)
+
+
+@contextmanager
+def rebuilding(existing):
+    """Rebuild ``existing`` (a node group or material, or None) in place, fast: while the block runs its
+    users (materials, modifiers, pointers) hold a copy of it instead, then hold it again, so it keeps
+    its identity and its users keep their links (the copy has the same interface identifiers).
+
+    Each edit of a tree that materials or modifiers use makes Blender update every user: 6 ms a node
+    on the demo's lights group, against 0.2 ms in a tree nothing uses. A build that fails or is
+    abandoned half way leaves its users on the copy, which takes ``existing``'s name."""
+    if existing is None:
+        yield
+        return
+    stand_in = existing.copy()
+    existing.user_remap(stand_in)
+    built = False
+    try:
+        yield
+        built = True
+    finally:
+        if built:
+            stand_in.user_remap(existing)
+            _remove(stand_in)
+        else:
+            name = existing.name
+            _remove(existing)
+            stand_in.name = name
+
+
+def rebuilds(build):
+    """Decorator: ``build(..., existing=block)`` runs inside :func:`rebuilding` of that block."""
+    @functools.wraps(build)
+    def wrapped(*args, existing=None, **kwargs):
+        with rebuilding(existing):
+            return build(*args, existing=existing, **kwargs)
+    return wrapped
+
 
 class Tree:
     def __init__(self, tree, clear=True):

@@ -410,6 +410,17 @@ def test_the_presets_textures_stay_byte_identical(name):
     assert digest.hexdigest()[:16] == PINNED[name]
 
 
+def test_the_textures_do_not_depend_on_how_many_threads_draw_them(monkeypatch):
+    from furgen import raster
+    p = furgen.PRESETS["shaggy"].replace(resolution=128, shells=12)
+    outputs = []
+    for workers in (1, 3):
+        monkeypatch.setattr(raster, "WORKERS", workers)
+        tex = furgen.generate(p, rng=4)
+        outputs.append([np.ascontiguousarray(a).tobytes() for a in (tex.shells, tex.fin, tex.color)])
+    assert outputs[0] == outputs[1]
+
+
 def test_cli_reproduces_byte_identical_images(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     base = [sys.executable, "-m", "furgen", "--preset", "velvet", "--resolution", "32", "--shells", "3", "--seed", "9"]

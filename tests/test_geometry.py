@@ -936,3 +936,25 @@ def test_choosing_a_preset_changes_the_coat(blender):
     new = np.array(fur.pelt.color_image.pixels[:])
     assert new.shape != colour.shape or not np.array_equal(new, colour)   # the textures were baked again
     assert not any(".00" in n for names in datablock_names().values() for n in names)
+
+
+# The demo bear's evaluated coat at frames 1 and 24 of its 24-frame head turn, as evaluated on
+# 2026-12-18 at f9eb30e (before issue 28's speed work): every 16th vertex, and the whole coat's vertex
+# count and per-axis sums of positions and of their squares. A faster coat must not move a vertex.
+PINNED_POSITIONS = os.path.join(os.path.dirname(__file__), "pinned", "demo_coat_positions.npz")
+
+
+def test_the_demo_coat_keeps_its_pinned_positions(blender):
+    from devtools.scenes import demo_bear
+    scene, _bear, fur, _ = demo_bear(blender, "--frames", "24")
+    pinned = np.load(PINNED_POSITIONS)
+    for frame in (1, 24):
+        scene.frame_set(frame)
+        p = positions(evaluated(fur))
+        moments = pinned[f"frame{frame}_moments"]
+        assert len(p) == int(moments[0]), frame
+        # float32 rounding, not a moved vertex: a few ulps of coordinates about 1 unit in size
+        np.testing.assert_allclose(p[::16], pinned[f"frame{frame}_every_16th"], rtol=0, atol=2e-6, err_msg=f"frame {frame}")
+        p64 = p.astype(np.float64)
+        np.testing.assert_allclose(np.concatenate([p64.sum(axis=0), (p64 * p64).sum(axis=0)]), moments[1:],
+                                   rtol=1e-6, atol=1e-6 * len(p), err_msg=f"frame {frame}")

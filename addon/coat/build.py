@@ -29,7 +29,7 @@ def build_steps(context, fur, force=False):
         yield 0.8
     T.build_lut(fur, context.scene)
     yield 0.85
-    T.build_materials(fur)
+    yield from furgen.scaled(T.material_steps(fur), 0.85, 0.9)
     yield 0.9
     s.texture_bytes = T.texture_bytes(fur)
     M.apply_look(fur, look_of(s))

@@ -11,7 +11,7 @@ import numpy as np
 from ... import furgen
 from ...shaders import materials as M
 from .. import images as B
-from ..geometry.wrapper import set_depths, wrapper_group
+from ..geometry.wrapper import set_depths, wrapper_group, wrapper_steps
 from ..images import ROLE
 from . import sync
 from .owners import WORK, datablock_name, drop_orphans, holders, label, materials_of, owned, shared, textures_of, uid
@@ -34,11 +34,11 @@ def texture_steps(fur, params, key):
     if donor is not None:
         _copy_textures(fur, donor)
         return None
-    tex = yield from furgen.scaled(furgen.generate_steps(params, rng=s.seed), 0.05, 0.45)
+    tex = yield from furgen.scaled(furgen.generate_steps(params, rng=s.seed), 0.05, 0.7)
     mine = textures_of(fur)
     existing = None if any(shared(fur, im) for im in mine) else {
         "shells": [r.image for r in s.shell_images], "fin": s.fin_image, "color": s.color_image}
-    baked = B.bake_textures(label(fur), tex, lod=s.texture_lod, existing=existing)
+    baked = yield from furgen.scaled(B.bake_texture_steps(label(fur), tex, lod=s.texture_lod, existing=existing), 0.7, 0.8)
     _set_textures(fur, baked)
     s.fin_brightness = baked["mean_brightness"]
     s.slice_depths = json.dumps([round(float(x), 6) for x in baked["depths"]])
@@ -161,6 +161,11 @@ def _materials_whole(fur) -> bool:
 def build_materials(fur):
     """Materials and the wrapper group for the coat's current textures and lights (shared with a coat
     that has the very same images, lights and look)."""
+    furgen.run_steps(material_steps(fur))
+
+
+def material_steps(fur):
+    """:func:`build_materials` in steps, a material or the wrapper group a step (yields the fraction done)."""
     s = fur.pelt
     key = material_key(fur)
     whole = _materials_whole(fur)
@@ -191,10 +196,13 @@ def build_materials(fur):
         m = M.shell_material(datablock_name(name, role), im, i, slices, s.color_image, s.lights, existing=reuse.get(role))
         m[ROLE] = role
         shell_mats.append(m)
+        yield (i + 1) / (len(shells) + 2)
     fin_mat = M.fin_material(datablock_name(name, "Fin"), s.fin_image, s.fin_brightness, s.lights, existing=reuse.get("Fin"))
     fin_mat[ROLE] = "Fin"
+    yield (len(shells) + 1) / (len(shells) + 2)
     wrapper = s.wrapper if (s.wrapper is not None and not shared(fur, s.wrapper)) else None
-    wrapper = wrapper_group(datablock_name(name, "wrapper"), shell_mats, fin_mat, slices, depths(fur), existing=wrapper)
+    wrapper = yield from furgen.scaled(wrapper_steps(datablock_name(name, "wrapper"), shell_mats, fin_mat, slices,
+                                                     depths(fur), existing=wrapper), (len(shells) + 1) / (len(shells) + 2), 1.0)
     wrapper[ROLE] = "wrapper"
     _set_materials(fur, shell_mats, fin_mat, wrapper)
     s.material_key = key

@@ -12,7 +12,7 @@ from . import cache, inputs as GI
 from .nodes import delete, named, on_domain, remove, sample, store, switch, xy
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 18  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 21  # bump when the tree changes: files made by older versions get rebuilt
 CORE_TAG = "pelt_core_version"   # the ID property that marks the core group (its name is for people)
 
 CORE_OUTPUTS = [("Skin", "OUTPUT", "NodeSocketGeometry", {}), ("Fins", "OUTPUT", "NodeSocketGeometry", {}),
@@ -89,7 +89,9 @@ def _direction_field(t, geo, I, normal):
         uv = sample(t, geo, named(t, A.UV, "FLOAT_VECTOR").outputs["Attribute"], corner_index, "FLOAT_VECTOR", "CORNER")
         return p, uv
 
-    p0, uv0 = at(corner)
+    # the corner's own vertex and UV are read where the field is evaluated (on the corners): no sample
+    p0 = t.node("GeometryNodeInputPosition").outputs[0]
+    uv0 = named(t, A.UV, "FLOAT_VECTOR").outputs["Attribute"]
     p1, uv1 = at(neighbour(1))
     p2, uv2 = at(neighbour(-1))
     e1, e2 = t.vmath("SUBTRACT", p1, p0), t.vmath("SUBTRACT", p2, p0)
@@ -116,12 +118,11 @@ def _direction_field(t, geo, I, normal):
     strength = t.math("MINIMUM", t.vmath("LENGTH", uv_dir, out="Value"), 1.0)
     on_skin = t.vmath("ADD", t.vmath("SCALE", dpdu, scale=ux), t.vmath("SCALE", dpdv, scale=uy))
     unit = t.vmath("SCALE", t.vmath("NORMALIZE", on_skin), scale=strength)
-    geo = store(t, geo, "pelt_comb_corner", unit, "FLOAT_VECTOR", "CORNER")
-    geo = store(t, geo, "pelt_comb_strength", strength, "FLOAT", "CORNER")
     # the corners' mean direction, at their mean strength: averaging unit vectors that differ from
-    # face to face would shorten the lean on a coarse mesh
-    averaged = on_domain(t, named(t, "pelt_comb_corner", "FLOAT_VECTOR").outputs["Attribute"], "POINT", "FLOAT_VECTOR")
-    mean_strength = on_domain(t, named(t, "pelt_comb_strength").outputs["Attribute"], "POINT")
+    # face to face would shorten the lean on a coarse mesh (evaluated on the corners, averaged to the
+    # points that use them, not stored there)
+    averaged = on_domain(t, unit, "CORNER", "FLOAT_VECTOR")
+    mean_strength = on_domain(t, strength, "CORNER")
     along_n = t.vmath("SCALE", normal, scale=t.vmath("DOT_PRODUCT", averaged, normal, out="Value"))
     tangential = t.vmath("SUBTRACT", averaged, along_n)
     direction = t.vmath("SCALE", t.vmath("NORMALIZE", tangential), scale=t.math("MINIMUM", mean_strength, 1.0))
@@ -157,9 +158,11 @@ def _cull(t, skin, I, cam, has_cam, mode_on, normal):
                   t.math("MULTIPLY", in_front, facing))
     on = t.math("MULTIPLY", t.math("MULTIPLY", I["Camera Culling"], has_cam),
                 t.math("MULTIPLY", t.math("SUBTRACT", 1.0, mode_on), t.math("GREATER_THAN", I["Focal Pixels"], 0.0)))
-    hidden = t.math("MULTIPLY", on, t.math("LESS_THAN", on_domain(t, seen, "FACE"), 1e-6))   # no vertex of the face seen
-    skin = delete(t, skin, hidden, "FACE", "ONLY_FACE")
-    return delete(t, skin, t.math("LESS_THAN", t.node("GeometryNodeInputMeshVertexNeighbors").outputs["Face Count"], 0.5), "POINT")
+    hidden = t.math("LESS_THAN", on_domain(t, seen, "FACE"), 1e-6)   # no vertex of the face seen
+    culled = delete(t, skin, hidden, "FACE", "ONLY_FACE")
+    culled = delete(t, culled, t.math("LESS_THAN", t.node("GeometryNodeInputMeshVertexNeighbors").outputs["Face Count"], 0.5), "POINT")
+    # a switch evaluates only the branch it picks: with culling off, no camera field runs per vertex
+    return switch(t, "GEOMETRY", t.math("GREATER_THAN", on, 0.5), skin, culled)
 
 
 CHORD_FLAT = 100.0   # radii of curvature above this many fur heights count as flat
@@ -226,13 +229,16 @@ def _build_core(t: Tree):
     geo = store(t, geo, A.UV, uv_tiles, "FLOAT2", "CORNER")
     # One hair direction: the field leans the shells (a shear), the fins and the lighting tangent alike.
     geo, direction = _direction_field(t, geo, I, normal)
-    lean = t.vmath("ADD", normal, t.vmath("SCALE", direction, scale=I["Lean"]))
+    # stored once: a field is evaluated anew for every node that reads it, and the direction field is
+    # the skin's most expensive (the tangent and the lift both need it)
+    geo = store(t, geo, "pelt_lean", t.vmath("ADD", normal, t.vmath("SCALE", direction, scale=I["Lean"])), "FLOAT_VECTOR", "POINT")
+    lean = named(t, "pelt_lean", "FLOAT_VECTOR").outputs["Attribute"]
     geo = store(t, geo, A.TANGENT, t.vmath("NORMALIZE", lean), "FLOAT_VECTOR", "POINT")
     # the offset of the top shell, computed once on the (small) skin; every shell and fin top is lifted
     # by it times its relative height
     geo = store(t, geo, A.LIFT, t.vmath("SCALE", lean, scale=t.math("MULTIPLY", I["Height"], length)), "FLOAT_VECTOR", "POINT")
     geo = store(t, geo, A.KIND, A.KIND_SHELL, "INT", "FACE")
-    skin = remove(t, geo, (I["UV Map"], "pelt_comb_corner", "pelt_comb_strength", I["Comb Map"]))   # pelt_uv carries the UVs, scaled
+    skin = remove(t, geo, (I["UV Map"], I["Comb Map"], "pelt_lean"))   # pelt_uv carries the UVs, scaled
     # (a coat without fins skips the edge pass: the switch evaluates only the branch it picks)
     weight = switch(t, "FLOAT", I["Fins"], 1.0, _chord_weight(t, skin, normal, I["Height"]))
     skin = store(t, skin, A.FIN_WEIGHT, weight, "FLOAT", "POINT")

@@ -9,6 +9,7 @@ import numpy as np
 
 from ... import furgen
 from ... import attributes as A
+from ...shaders.nodetree import rebuilding
 from .core import around_core
 from .nodes import named, remove, sample, store, switch, table
 
@@ -34,12 +35,27 @@ def set_depths(tree, slices: int, depths) -> None:
 
 
 def wrapper_group(name: str, shell_materials, fin_material, slices: int, depths=(), existing=None):
-    """The fur object's own group. Evaluated meshes keep the materials set in nodes, not the object's
+    """The fur object's own group (see :func:`wrapper_steps`)."""
+    return furgen.run_steps(wrapper_steps(name, shell_materials, fin_material, slices, depths, existing))
+
+
+def wrapper_steps(name: str, shell_materials, fin_material, slices: int, depths=(), existing=None):
+    """:func:`wrapper_group` in three steps (yields the fraction done, returns the group), rebuilt in
+    place while its users hold a copy (see shaders.nodetree.rebuilding).
+
+    The fur object's own group. Evaluated meshes keep the materials set in nodes, not the object's
     slots, so each image group's material goes on its own copy of the (small) skin, and each shell
     instance picks its copy: no pass over the full coat is needed to assign materials. Everything that
     differs between shells lives on the instances (a value a shell, not one a vertex) until one realise
     spreads it. Shell k of the drawing order sits at its slice's height and shows that slice."""
     tree = existing or bpy.data.node_groups.new(name, "GeometryNodeTree")
+    with rebuilding(existing):
+        yield from _build_wrapper(tree, shell_materials, fin_material, slices, depths)
+        tree[WRAPPER_TAG] = slices
+    return tree
+
+
+def _build_wrapper(tree, shell_materials, fin_material, slices, depths):
     t, gi, go, core = around_core(tree)
     count, drawn = core.outputs["Count"], core.outputs["Drawn"]
     variants = t.node("GeometryNodeGeometryToInstance")
@@ -53,6 +69,7 @@ def wrapper_group(name: str, shell_materials, fin_material, slices: int, depths=
     order = [link.from_node.inputs["Material"].default_value for link in variants.inputs[0].links]
     if order != list(shell_materials):
         raise RuntimeError("Pelt: this Blender orders multi-input links differently; shell materials would be mixed up")
+    yield 1 / 3
     # One point a drawn shell, in drawing order. Each works out which slices it stands for (see
     # furgen.shells): the run from above the next lower active shell up to its own, the shell coming in
     # taking its fraction of its run from the shell above it. Shells past the count weigh nothing.
@@ -95,6 +112,7 @@ def wrapper_group(name: str, shell_materials, fin_material, slices: int, depths=
     others = t.math("SUBTRACT", cum_at(sigma), run_start)                  # slices below + 1 … sigma - 1
     run = t.math("SUBTRACT", cum_at(t.math("ADD", sigma, 1.0)), run_start)  # … and its own
     gap = t.math("SUBTRACT", sigma, sigma_below)
+    yield 2 / 3
     geo = store(t, geo, "pelt_gap", gap, "FLOAT", "POINT")
     geo = store(t, geo, "pelt_run", run, "FLOAT", "POINT")
     is_active = named(t, "pelt_active").outputs["Attribute"]
@@ -135,5 +153,3 @@ def wrapper_group(name: str, shell_materials, fin_material, slices: int, depths=
     # Pelt's shot scan reads the wanted count off the bare skin instead of building the coat.
     measured = store(t, core.outputs["Skin"], A.NEED, core.outputs["Need"], "FLOAT", "POINT")
     t.link(switch(t, "GEOMETRY", gi.outputs["Measure"], coat, measured), go.inputs["Geometry"])
-    tree[WRAPPER_TAG] = slices
-    return tree

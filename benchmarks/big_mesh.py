@@ -1,0 +1,108 @@
+"""Add Fur on a production-size mesh: its time, the coat's size and the process's peak memory.
+
+    .venv/bin/python -m benchmarks.big_mesh [--level L] [--out DIR]
+
+Suzanne subdivided (level 5: 504,482 vertices, applied), smooth, with a camera 4 units in front of it;
+Add Fur at its defaults, as a script calls it (the whole bake at once), in a fresh process. Memory is
+the process's peak resident size, less what it held before Add Fur, per vertex of the evaluated coat;
+Blender's Array modifier making as many vertices from the same mesh is measured the same way in a
+process of its own. Goals (issue 28): at most 8 s and a peak of at most 2.5 GB.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+GOAL_SECONDS, GOAL_PEAK_GB = 8.0, 2.5
+
+
+def peak_bytes() -> int:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024   # Linux reports KiB
+
+
+def stage(level):
+    import bpy
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.mesh.primitive_monkey_add()
+    head = bpy.context.active_object
+    sub = head.modifiers.new("Subdivision", "SUBSURF")
+    sub.levels = level
+    bpy.ops.object.modifier_apply(modifier=sub.name)
+    bpy.ops.object.shade_smooth()
+    scene = bpy.context.scene
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    cam.location, cam.rotation_euler = (0.0, -4.0, 0.0), (math.pi / 2, 0.0, 0.0)
+    return head
+
+
+def child(mode, level, count):
+    """One measurement in this process: JSON on stdout."""
+    if mode == "coat":
+        from devtools.blender import install
+        install()
+    import bpy
+    head = stage(level)
+    dg = bpy.context.evaluated_depsgraph_get()
+    before = peak_bytes()
+    t = time.perf_counter()
+    if mode == "coat":
+        assert bpy.ops.pelt.add_fur() == {"FINISHED"}
+        obj = bpy.data.objects[f"{head.name} Fur"]
+    else:
+        obj = head
+        array = head.modifiers.new("Array", "ARRAY")
+        array.count = count
+    dg.update()
+    vertices = len(obj.evaluated_get(dg).data.vertices)
+    seconds = time.perf_counter() - t
+    print(json.dumps({"seconds": seconds, "vertices": vertices, "skin": len(head.data.vertices),
+                      "peak": peak_bytes(), "before": before}))
+
+
+def run(mode, level, count=0):
+    out = subprocess.run([sys.executable, "-m", "benchmarks.big_mesh", "--child", mode, "--level", str(level),
+                          "--count", str(count)], check=True, capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--level", type=int, default=5, help="Suzanne's subdivision level (5: 504,482 vertices)")
+    ap.add_argument("--out", type=Path, default=None, help="where the report goes (default benchmarks/results)")
+    ap.add_argument("--child", choices=("coat", "array"), help=argparse.SUPPRESS)
+    ap.add_argument("--count", type=int, default=0, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        child(args.child, args.level, args.count)
+        return 0
+    from devtools.results import Report, command_line
+    import bpy  # noqa: F401  (the report names the Blender line its children measure with)
+    report = Report("big_mesh", command_line("benchmarks.big_mesh", argv if argv is not None else sys.argv[1:]), args.out)
+    coat = run("coat", args.level)
+    copies = max(1, round(coat["vertices"] / coat["skin"]))
+    array = run("array", args.level, copies)
+    grown = coat["peak"] - coat["before"]
+    per_coat = grown / coat["vertices"]
+    per_array = (array["peak"] - array["before"]) / array["vertices"]
+    met = coat["seconds"] <= GOAL_SECONDS and coat["peak"] <= GOAL_PEAK_GB * 1e9
+    report.line(f"Suzanne subdivided to {coat['skin']:,} vertices, a camera 4 units in front of it; Add Fur at its defaults "
+                f"in a fresh process: **{coat['seconds']:.1f} s**, {coat['vertices']:,} coat vertices, the process's peak "
+                f"resident memory **{coat['peak'] / 1e9:.2f} GB** ({grown / 1e9:.2f} GB more than before Add Fur: "
+                f"{per_coat:.0f} B a coat vertex). Blender's Array modifier making {array['vertices']:,} vertices "
+                f"({copies} copies) from the same mesh: {array['seconds']:.1f} s, {per_array:.0f} B a vertex. Goals: at "
+                f"most {GOAL_SECONDS:g} s and {GOAL_PEAK_GB:g} GB: **{'met' if met else 'missed'}**.")
+    report.write()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
