@@ -21,6 +21,8 @@ from .arrays import attribute, pixels
 
 EXPORT_ROLE = "Export"
 HAIR_TANGENT = "_HAIR_TANGENT"   # point vector: the mean hair direction, for an engine's sheen, in glTF's axes (+Y up)
+FIN_WEIGHT = "_FIN_WEIGHT"       # point float, on fins: the grazing chord's share (coverage 1 - (1 - alpha)^weight)
+FINS_EXTRA = "pelt_fins"         # node extra of the glTF's fin node (a separate node, left out by default)
 
 
 def _image(name, rgba, existing=None):
@@ -66,6 +68,9 @@ def _extras(mat, fur, height, sheen):
     mat["pelt_sheen_in_base_color"] = sheen          # strength x average, times the shade, in the colour
     mat["pelt_sheen_strength"] = float(s.sheen_strength)
     mat["pelt_self_shadow"] = float(s.self_shadow)
+    mat["pelt_kind"] = "shell" if height is not None else "fin"
+    mat["pelt_shell_fade_angle"] = float(s.shell_fade_angle)   # radians: what an engine's angle fade needs
+    mat["pelt_fin_fade_angle"] = float(s.fin_fade_angle)
     if height is not None:
         mat["pelt_height"] = height                  # 0 skin, 1 top shell; fins: their texture's v
 
@@ -103,10 +108,12 @@ def shell_plan(kind, face_height, face_weight, slices):
     return keep, slot[keep], drawn
 
 
-def make_export_ready(fur, mesh, slices) -> dict:
+def make_export_ready(fur, mesh, slices, separate_fins=False) -> dict:
     """A new mesh from ``mesh`` (a coat's baked geometry) for export, with its images and materials, and
-    what it costs: {"mesh", "shell_images", "shell_materials", "fin_image", "fin_material", "textures",
-    "texture_bytes", "draw_calls"} (one primitive per material: draw calls = materials)."""
+    what it costs: {"mesh", "fin_mesh", "shell_images", "shell_materials", "fin_image", "fin_material",
+    "textures", "texture_bytes", "draw_calls"} (one primitive per material: draw calls = materials).
+    ``separate_fins``: the fins go in a mesh of their own ("fin_mesh", None without fins), for a glTF
+    whose stock view shows shells only (a stock importer cannot fade fins by angle: they show as cards)."""
     s = fur.pelt
     start, total, loops, kind, first = _faces(mesh)
     height, weight, fill = (attribute(mesh, name) for name in (A.HEIGHT, A.WEIGHT, A.FILL))
@@ -135,18 +142,32 @@ def make_export_ready(fur, mesh, slices) -> dict:
         fin_image = _image(f"Pelt {fur.name} Export Fin", rgba)
         fin_material = _material(f"Pelt {fur.name} Export Fin", fin_image)
         _extras(fin_material, fur, None, sheen)
-    new = _compact(mesh, start, total, loops, keep, slot, tangent, normal, f"{fur.name} Export")
-    for m in materials + ([fin_material] if fin_material else []):
+    fin_weight = attribute(mesh, A.FIN_WEIGHT) if A.FIN_WEIGHT in mesh.attributes else None
+    slot_of = np.full(len(kind), -1)
+    slot_of[keep] = slot
+    fin_mesh = None
+    if separate_fins:
+        shells = keep & (kind != A.KIND_FIN)
+        new = _compact(mesh, start, total, loops, shells, slot_of[shells], tangent, normal, f"{fur.name} Export")
+        fins = keep & (kind == A.KIND_FIN)
+        if fins.any():
+            fin_mesh = _compact(mesh, start, total, loops, fins, np.zeros(int(fins.sum()), np.int64), tangent, normal,
+                                f"{fur.name} Fins Export", fin_weight)
+            fin_mesh.materials.append(fin_material)
+    else:
+        new = _compact(mesh, start, total, loops, keep, slot, tangent, normal, f"{fur.name} Export", fin_weight)
+    for m in materials + ([fin_material] if fin_material and not separate_fins else []):
         new.materials.append(m)
     every = images + ([fin_image] if fin_image else [])
-    return {"mesh": new, "shell_images": images, "shell_materials": materials, "fin_image": fin_image,
+    return {"mesh": new, "fin_mesh": fin_mesh, "shell_images": images, "shell_materials": materials, "fin_image": fin_image,
             "fin_material": fin_material, "textures": len(every),
             "texture_bytes": sum(B.image_bytes(im) for im in every), "draw_calls": len(new.materials)}
 
 
-def _compact(mesh, start, total, loops, keep, slot, tangent, normal, name):
+def _compact(mesh, start, total, loops, keep, slot, tangent, normal, name, fin_weight=None):
     """A new mesh of the kept faces, sorted by material slot (the exporter's primitive order), with the
-    coat's UVs and the skin's normals (the live materials shade every card with them)."""
+    coat's UVs, the skin's normals (the live materials shade every card with them), the hair direction
+    and, given ``fin_weight`` (point floats of ``mesh``), the fins' chord weight."""
     order = np.flatnonzero(keep)[np.argsort(slot, kind="stable")]
     slot = np.sort(slot, kind="stable")
     counts = total[order]
@@ -177,5 +198,9 @@ def _compact(mesh, start, total, loops, keep, slot, tangent, normal, name):
     # are, so the tangent is stored already turned: (x, y, z) -> (x, z, -y), the exporter's +Y Up default
     tangent = np.stack([tangent[:, 0], tangent[:, 2], -tangent[:, 1]], axis=1)
     new.attributes.new(HAIR_TANGENT, "FLOAT_VECTOR", "POINT").data.foreach_set("vector", np.ascontiguousarray(tangent, np.float32).ravel())
+    if fin_weight is not None:
+        weight = fin_weight[used]
+        weight = np.where(weight > 1e-6, weight, 1.0)   # 1 (the coat's mean chord) where a vertex has none, as the fin material reads it
+        new.attributes.new(FIN_WEIGHT, "FLOAT", "POINT").data.foreach_set("value", np.ascontiguousarray(weight, np.float32))
     return new
 

@@ -456,10 +456,14 @@ class PELT_OT_export_gltf(_OnCoat, bpy.types.Operator, ExportHelper):
     filename_ext = ".glb"
     filter_glob: StringProperty(default="*.glb", options={"HIDDEN"})
     include_surface: BoolProperty(name="Include Surface", description="Export the mesh the fur grows on too", default=True)
+    fins: BoolProperty(name="Fins", default=False,
+                       description="Add the fins as a node of their own (\"<coat> Fins\"). glTF cannot fade them by angle: "
+                                   "a stock importer shows them as cards, so use them with an engine module that fades "
+                                   "them (engines/three/pelt.js for three.js)")
 
     def execute(self, context):
         try:
-            stats = baking.export_gltf(context, _coat(context), self.filepath, include_surface=self.include_surface)
+            stats = baking.export_gltf(context, _coat(context), self.filepath, include_surface=self.include_surface, fins=self.fins)
         except ValueError as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}

@@ -556,6 +556,32 @@ PROBES = [
     Probe("a rebuilt group replaced by its stand-in", "shaders/nodetree.py",
           "        if built:\n", "        if False:\n",
           ("tests/test_materials.py::test_lights_group_follows_each_light_with_simple_drivers",)),
+    # --- issue 23: the coat in a game engine -------------------------------------------------------------
+    Probe("the default glTF carries the fins", "addon/coat/baking.py",
+          "        if fins and fin_mesh is not None:", "        if fin_mesh is not None:",
+          ("tests/test_engine.py::test_a_stock_importer_shows_the_default_export_as_fur_without_cards",)),
+    Probe("pelt.js never fades the fins", "engines/three/pelt.js",
+          "  diffuseColor.a = coverage * (1.0 - fade);", "  diffuseColor.a = coverage;",
+          ("tests/test_engine.py::test_the_module_draws_the_live_coats_silhouette_and_fins_raise_its_fringe",)),
+    Probe("pelt.js never fades the shells", "engines/three/pelt.js",
+          "  diffuseColor.a *= fade;", "",
+          ("tests/test_engine.py::test_the_modules_fades_and_chord_weight_follow_the_live_coat_where_the_skin_curves",)),
+    Probe("pelt.js ignores the fins' chord weight", "engines/three/pelt.js",
+          "  float coverage = 1.0 - pow(max(1.0 - diffuseColor.a, ${FLOOR}), vPeltFinWeight);", "  float coverage = diffuseColor.a;",
+          ("tests/test_engine.py::test_the_modules_fades_and_chord_weight_follow_the_live_coat_where_the_skin_curves",)),
+    Probe("pelt.js takes the sheen's T.L along the light's travel", "engines/three/pelt.js",
+          "      sheen += e * peltLobe(dot(pT, toLight), tv);\n      irradiance += e;\n    }\n  }\n  #pragma unroll_loop_end\n#endif\n#if NUM_POINT",
+          "      sheen += e * peltLobe(-dot(pT, toLight), tv);\n      irradiance += e;\n    }\n  }\n  #pragma unroll_loop_end\n#endif\n#if NUM_POINT",
+          ("tests/test_engine.py::test_the_modules_sheen_follows_the_light_as_eevees_does",)),
+    Probe("pelt.js's unrolled lights share one scope", "engines/three/pelt.js",
+          "    {   // (a scope of its own: three unrolls the loop into one block)\n"
+          "      vec3 toLight = directionalLights[i].direction;\n"
+          "      vec3 e = directionalLights[i].color * max(dot(pN, toLight), 0.0);\n"
+          "      sheen += e * peltLobe(dot(pT, toLight), tv);\n      irradiance += e;\n    }\n",
+          "      vec3 toLight = directionalLights[i].direction;\n"
+          "      vec3 e = directionalLights[i].color * max(dot(pN, toLight), 0.0);\n"
+          "      sheen += e * peltLobe(dot(pT, toLight), tv);\n      irradiance += e;\n",
+          ("tests/test_engine.py::test_the_module_draws_the_live_coats_silhouette_and_fins_raise_its_fringe",)),
 ]
 
 

@@ -15,6 +15,7 @@ for line in "${lines[@]}"; do   # set up first, one after the other: pip's outpu
   venv="$("$root/scripts/setup.sh" "$line")" || { echo "test: could not set up Blender $line" >&2; exit 2; }
   venvs+=("$venv")
 done
+"$root/scripts/engine_setup.sh" || { echo "test: could not set up the engine tests' browser and packages" >&2; exit 2; }
 pids=()
 start=$(date +%s)
 for i in "${!lines[@]}"; do

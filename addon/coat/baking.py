@@ -19,11 +19,12 @@ from .owners import BAKED, PeltError, drop_orphans, owned
 from .params import baked_slices
 
 
-def bake_to_mesh(context, fur, export_ready=False):
+def bake_to_mesh(context, fur, export_ready=False, separate_fins=False):
     """Replace the live coat by a plain mesh of its evaluated geometry (UVs, attributes, materials kept).
     The baked object keeps pointing to its datablocks, so live coats never rewrite them in place.
     ``export_ready``: one image and Principled material per drawn shell and for the fins instead, that
-    glTF carries (addon.gltf). Returns the mesh and, for an export-ready bake, what it costs."""
+    glTF carries (addon.gltf); with ``separate_fins`` its fins are left out of the object, in
+    ``stats["fin_mesh"]``. Returns the mesh and, for an export-ready bake, what it costs."""
     dg = context.evaluated_depsgraph_get()
     evaluated = fur.evaluated_get(dg)
     mesh = bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=True, depsgraph=dg)
@@ -32,7 +33,7 @@ def bake_to_mesh(context, fur, export_ready=False):
         if fur.pelt.color_image is None or fur.pelt.fin_image is None or not fur.pelt.shell_images:
             bpy.data.meshes.remove(mesh)
             raise PeltError(f"'{fur.name}' has no baked textures to export; use Bake Textures first")
-        stats = GLTF.make_export_ready(fur, mesh, baked_slices(fur))
+        stats = GLTF.make_export_ready(fur, mesh, baked_slices(fur), separate_fins=separate_fins)
         bpy.data.meshes.remove(mesh)
         mesh = stats["mesh"]
     if export_ready:   # glTF has no shadow-only objects: an engine's own shadows stand in
@@ -97,11 +98,16 @@ def _swap_mesh(obj, mesh):
         bpy.data.meshes.remove(old)
 
 
-def export_gltf(context, fur, filepath, include_surface=True) -> dict:
+def export_gltf(context, fur, filepath, include_surface=True, fins=False) -> dict:
     """Write ``fur`` (and its surface) to a binary glTF at ``filepath`` through Blender's exporter, baked
     for export on a temporary copy, so the scene is left as it was; the lookup texture goes beside it
-    as ``<name>_lut.png`` (8-bit data) for an engine's sheen. Returns the bake's costs and the paths written."""
+    as ``<name>_lut.png`` (8-bit data) for an engine's sheen. The shells alone look like fur in a stock
+    importer; fins need an angle fade that glTF cannot carry (engines/three/pelt.js adds it), so
+    ``fins`` adds them as a node of their own, "<coat> Fins", a child of the coat with the node extra
+    ``pelt_fins``. Returns the bake's costs and the paths written."""
     path = os.path.splitext(filepath)[0]
+    lut_name = os.path.basename(path) + "_lut.png"
+    fin_obj = fin_mesh = None
     copy = fur.copy()
     copy.pelt.shadow_proxy = copy.pelt.shadow_material = None   # the coat's own proxy stays where it is
     context.scene.collection.objects.link(copy)
@@ -111,21 +117,42 @@ def export_gltf(context, fur, filepath, include_surface=True) -> dict:
     fur.name = "Pelt exporting"   # the copy goes out under the coat's own name (names are cosmetic here)
     copy.name = name
     try:
-        mesh, stats = bake_to_mesh(context, copy, export_ready=True)
+        mesh, stats = bake_to_mesh(context, copy, export_ready=True, separate_fins=True)
+        fin_mesh = stats.pop("fin_mesh")
+        for mat in stats["shell_materials"] + ([stats["fin_material"]] if stats["fin_material"] else []):
+            if fur.pelt.lut is not None:
+                mat["pelt_lut"] = lut_name   # the sheen's lookup texture, beside the .glb
         for o in selected:
             o.select_set(False)
         copy.select_set(True)
+        if fins and fin_mesh is not None:
+            fin_obj = bpy.data.objects.new(f"{name} Fins", fin_mesh)
+            fin_mesh.name = fin_obj.name
+            fin_obj[GLTF.FINS_EXTRA] = 1
+            context.scene.collection.objects.link(fin_obj)
+            fin_obj.parent = copy   # identity parent inverse: the fins sit in the coat's own space
+            fin_obj.select_set(True)
+            stats["draw_calls"] += 1
+        else:   # the fin texture is not written either
+            stats["textures"] -= stats["fin_image"] is not None
+            stats["texture_bytes"] -= B.image_bytes(stats["fin_image"]) if stats["fin_image"] is not None else 0
         if include_surface and fur.pelt.surface is not None:
             fur.pelt.surface.select_set(True)
         context.view_layer.objects.active = copy
+        # modifiers applied: the coat is baked at this frame, so the surface goes out as posed here too
+        # (an armature left out of the file would otherwise leave it in its rest pose, under a posed coat)
         result = bpy.ops.export_scene.gltf(filepath=path + ".glb", export_format="GLB", use_selection=True,
-                                           export_attributes=True, export_extras=True)
+                                           export_attributes=True, export_extras=True, export_apply=True)
         if result != {"FINISHED"}:
             raise PeltError(f"Blender's glTF exporter could not write {path}.glb")
         lut_path = path + "_lut.png"
         if fur.pelt.lut is not None:
             B.save_data_png(fur.pelt.lut, lut_path)
     finally:
+        if fin_obj is not None:
+            bpy.data.objects.remove(fin_obj)
+        if fin_mesh is not None:
+            bpy.data.meshes.remove(fin_mesh)
         items = owned(copy) if copy.name in bpy.data.objects else []
         data = copy.data
         bpy.data.objects.remove(copy)
@@ -138,7 +165,7 @@ def export_gltf(context, fur, filepath, include_surface=True) -> dict:
             o.select_set(o in chosen)
         context.view_layer.objects.active = active
     stats = {k: v for k, v in stats.items() if k in ("textures", "texture_bytes", "draw_calls")}
-    return dict(stats, glb=path + ".glb", lut=lut_path if fur.pelt.lut is not None else None)
+    return dict(stats, glb=path + ".glb", lut=lut_path if fur.pelt.lut is not None else None, fins=fin_obj is not None)
 
 
 def bake_motion(context, fur, free=False):
