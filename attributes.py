@@ -13,6 +13,8 @@ NEED = "pelt_need"                # point float, measure mode only: the shell co
 VERTEX = "pelt_vertex"            # point int, with motion only: the surface vertex a coat vertex grows from
 FIN_WEIGHT = "pelt_fin_weight"    # point float, on fins: the grazing chord's share, sqrt(R) over the skin's mean (mean 1)
 COMB = "pelt_comb"                # corner colour on the surface: hair direction in UV space, RG = 0.5 + 0.5 * (du, dv)
+COLOR = "pelt_color"              # point colour on the coat: the surface's colour under it (Colour Source), root colour of the fur
+SURFACE_COLOR = "pelt_surface_color"  # point colour on the surface: Pelt's reading of the Colour Source image at each skin point
 
 KIND_SHELL = 1
 KIND_FIN = 2

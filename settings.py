@@ -29,6 +29,7 @@ UV = "uv"               # a new UV scale for another UV map
 MOTION_PARTS = "motion"  # the motion modifier's parts and inputs
 SHADOWS = "shadows"     # what casts the coat's shadows
 LOOK_ONLY = "look"      # the object attributes the materials read
+COLOR = "color"         # the surface colour read again (an image sampled at the skin's points), inputs and look
 SHININESS = "shininess"  # the lookup texture only
 
 STABLE_MODES = [
@@ -43,6 +44,19 @@ FUR_SHADOWS = [
     ("FULL", "Full", "Every shell and fin casts: strand-level self-shadowing, for up to several times the render time "
                      "in EEVEE (more with samples and shells)", 2),
 ]
+COLOR_SOURCES = [
+    ("COAT", "Coat", "The coat's own Root and Tip colours", 0),
+    ("IMAGE", "Image", "An image read through the surface's UV map (the coat's): root colour; the tip is it times Tip Tint", 1),
+    ("ATTRIBUTE", "Attribute", "A colour attribute of the surface: root colour; the tip is it times Tip Tint", 2),
+]
+
+
+def color_map_name(settings) -> str:
+    """The surface attribute the coat reads its colour from ("" for the coat's own colours)."""
+    source = settings.color_source
+    return A.SURFACE_COLOR if source == "IMAGE" else (settings.color_attribute if source == "ATTRIBUTE" else "")
+
+
 RESOLUTIONS = [(str(2 ** k), f"{2 ** k}", f"{2 ** k} x {2 ** k} texels a tile") for k in range(4, 13)]
 
 
@@ -172,6 +186,8 @@ GEOMETRY_SETTINGS = [
             GEOMETRY, {COAT: "Density Mask"}),
     Setting("length_map", "string", "Length Map", "", "Vertex group or attribute scaling the height: no fur where it is zero",
             SHOT, {COAT: "Length Map", MOTION: "Length Map"}),
+    Setting(None, "string", "Color Map", "", "The surface's colour attribute the coat carries as its root colour (set by Pelt)",
+            inputs={COAT: "Color Map"}, value=color_map_name),
     Setting("uv_map", "string", "UV Map", "UVMap", "The surface's UV map the tiles follow (the active one when the coat was made)",
             UV, {COAT: "UV Map"}),
     Setting("uv_scale", "float", "UV Scale", 4.0, "Tiles per UV unit (set by Pelt from the UV map and the tile size)",
@@ -186,6 +202,13 @@ GEOMETRY_SETTINGS = [
     Setting(None, "bool", "Motion", False, "Keep each vertex's surface vertex index for the motion modifier (set by Pelt)",
             inputs={COAT: "Motion"}, value=lambda s: bool(motion_parts(s))),
     # geometry settings with no input of their own
+    Setting("color_source", "enum", "Colour Source", "COAT", "Where the fur's colour comes from", COLOR,
+            limits={"items": COLOR_SOURCES}),
+    Setting("surface_color", "float", "Surface Colour", 0.0, "1 once the coat carries its surface's colour (set by Pelt "
+            "from Colour Source when it could be read)", None, limits={"min": 0.0, "max": 1.0}, hidden=True),
+    Setting("color_image", "image", "Colour Image", None, "The image read through the surface's UV map (Colour Source: Image)", COLOR),
+    Setting("color_attribute", "string", "Colour Attribute", "Col",
+            "The surface's colour attribute (Colour Source: Attribute); point or face-corner colours, read at each point", COLOR),
     Setting("shot_start", "int", "Shot Start", 0, "First frame of the shot the stable count covers (Start = End = 0: the scene's range)", SHOT),
     Setting("shot_end", "int", "Shot End", 0, "Last frame of the shot the stable count covers", SHOT),
     Setting("fur_shadows", "enum", "Fur Shadows", "PROXY", "What casts the coat's shadows (measured in benchmarks/tradeoff.py)", SHADOWS,
@@ -228,8 +251,11 @@ def motion_parts(settings) -> tuple:
 # --- the look: rows in the order of the fur shading group's inputs ----------------------------------
 
 LOOK_SETTINGS = [
-    _spec("root_color", redo=LOOK_ONLY, inputs={LOOK: "Root Color"}, limits={"subtype": "COLOR"}, label="Root Color"),
-    _spec("tip_color", redo=LOOK_ONLY, inputs={LOOK: "Tip Color"}, limits={"subtype": "COLOR"}, label="Tip Color"),
+    # with a surface colour (Colour Source) the materials add pelt_color to these: they read black then
+    _spec("root_color", redo=LOOK_ONLY, inputs={LOOK: "Root Color"}, limits={"subtype": "COLOR"}, label="Root Color",
+          to_input=lambda v, s: (0.0, 0.0, 0.0) if s.surface_color > 0.5 else v),
+    _spec("tip_color", redo=LOOK_ONLY, inputs={LOOK: "Tip Color"}, limits={"subtype": "COLOR"}, label="Tip Color",
+          to_input=lambda v, s: (0.0, 0.0, 0.0) if s.surface_color > 0.5 else v),
     Setting("self_shadow", "float", "Self Shadow", 0.35, "Brightness at the roots (fraction), standing in for hair shadowing hair",
             LOOK_ONLY, {LOOK: "Self Shadow"}, {"min": 0.0, "max": 1.0}),
     Setting("sheen_strength", "float", "Sheen", 0.6, "Strength of the anisotropic highlight (multiplier)",
@@ -238,6 +264,8 @@ LOOK_SETTINGS = [
             LOOK_ONLY, {LOOK: "Shell Fade Angle"}, {"min": 0.0, "max": math.pi / 2, "subtype": "ANGLE"}),
     Setting("fin_fade_angle", "float", "Fin Fade Angle", math.radians(25), "Fins fade in within this angle of edge-on",
             LOOK_ONLY, {LOOK: "Fin Fade Angle"}, {"min": 0.0, "max": math.pi / 2, "subtype": "ANGLE"}),
+    Setting("tip_tint", "color", "Tip Tint", (1.0, 1.0, 1.0), "With a surface colour: the tip's colour is the root's times this",
+            LOOK_ONLY, {LOOK: "Tip Tint"}, {"subtype": "COLOR", "min": 0.0}),
     Setting("sheen_shadowing", "float", "Sheen in Shadow", 1.0, "How much shadows dim the sheen (1 = fully, 0 = the sheen ignores shadows)",
             LOOK_ONLY, {LOOK: "Sheen Shadowing"}, {"min": 0.0, "max": 1.0}),
 ]
@@ -263,10 +291,11 @@ def input_values(settings, group: str) -> dict:
 
 def look_keys() -> tuple:
     """The look settings a preset stores (the colours travel in the FurGen parameters)."""
-    return tuple(row.key for row in LOOK_SETTINGS if row.kind != "color")
+    return tuple(row.key for row in LOOK_SETTINGS if row.kind != "color" and not row.hidden)
 
 
 SOCKET = {"float": "NodeSocketFloat", "int": "NodeSocketInt", "bool": "NodeSocketBool", "enum": "NodeSocketInt",
+          "image": "NodeSocketImage",
           "string": "NodeSocketString", "object": "NodeSocketObject", "vector": "NodeSocketVector",
           "color": "NodeSocketColor"}
 

@@ -6,10 +6,12 @@ import numpy as np
 
 
 def attribute(mesh, name, width=1) -> np.ndarray:
-    """Attribute ``name`` of ``mesh``: (n,) for width 1, else (n, width); vectors and 2-D vectors alike."""
-    data = mesh.attributes[name].data
+    """Attribute ``name`` of ``mesh``: (n,) for width 1, else (n, width); vectors and 2-D vectors alike,
+    colours (width 4) as RGBA."""
+    attr = mesh.attributes[name]
+    data = attr.data
     a = np.empty(len(data) * width, np.float32)
-    data.foreach_get("vector" if width > 1 else "value", a)
+    data.foreach_get("color" if attr.data_type in ("FLOAT_COLOR", "BYTE_COLOR") else ("vector" if width > 1 else "value"), a)
     return a.reshape(-1, width) if width > 1 else a
 
 

@@ -12,7 +12,7 @@ from .. import furgen
 from .. import settings as S
 from . import live
 from . import strands as SP
-from .coat import build, life, sync
+from .coat import build, colour, life, sync
 from .coat import shot as shot_scan
 from .coat import textures as T
 from .coat.owners import quiet
@@ -80,6 +80,23 @@ def motion(fur, _context=None):
 def shadows(fur, _context=None):
     """Fur Shadows: what casts the coat's shadows."""
     sync.shadows(fur)
+
+
+def color(fur, _context=None):
+    """Colour Source, its image or attribute: the surface's colour read again, the geometry's inputs and
+    the look. A source that cannot be read says why in the panel and changes nothing."""
+    s = fur.pelt
+    try:
+        colour.refresh(fur)
+    except ValueError as e:
+        with quiet(fur):
+            s.color_error = str(e)
+        return
+    with quiet(fur):
+        s.color_error = ""
+        s.surface_color = float(s.color_source != "COAT")
+    sync.geometry(fur)
+    sync.look(fur)
 
 
 def look(fur, _context=None):

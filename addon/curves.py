@@ -60,7 +60,8 @@ def _measured_skin(fur, at_rest):
         me.loops.foreach_get("vertex_index", corner_vert)
         return {"pos": pos.reshape(-1, 3), "tri_loops": tris.reshape(-1, 3), "corner_vert": corner_vert,
                 "uv": attribute(me, A.UV, 2), "lift": attribute(me, A.LIFT, 3),
-                "normal": attribute(me, A.BASE_NORMAL, 3), "density": attribute(me, A.DENSITY)}
+                "normal": attribute(me, A.BASE_NORMAL, 3), "density": attribute(me, A.DENSITY),
+                "color": attribute(me, A.COLOR, 4) if A.COLOR in me.attributes else None}
 
 
 def plan(fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None):
@@ -96,7 +97,8 @@ def plan(fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None):
     return {"points": world, "radius": sub.thickness(t) / 2.0, "height": centre[..., 2] / params.max_height,
             "normal": mix(skin["normal"]), "brightness": 1.0 - params.color_variation * sub.shade,
             "tile_uv": np.einsum("mk,mkd->md", bary, tri_uv[tri]), "strand": strand, "tile": tile,
-            "length": sub.length, "estimate": estimate}
+            "length": sub.length, "estimate": estimate,
+            "color": mix(skin["color"]) if skin["color"] is not None else None}   # the surface's colour at each root
 
 
 def _curves_material(fur, existing, name):
@@ -132,6 +134,8 @@ def convert(context, fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None, name
     add(A.DENSITY, "FLOAT", "POINT", np.ones(count * per))
     add(A.BASE_NORMAL, "FLOAT_VECTOR", "POINT", np.repeat(data["normal"], per, axis=0), "vector")
     add(SHADE, "FLOAT", "CURVE", data["brightness"])
+    if data["color"] is not None:   # Colour Source: each strand the colour of the surface at its root
+        add(A.COLOR, "FLOAT_COLOR", "CURVE", data["color"], "color")
     curves.attributes.new(STRAND, "INT", "CURVE").data.foreach_set("value", data["strand"].astype(np.int32))
     uv_map = fur.pelt.uv_map if bound(fur) else ""
     if uv_map:   # Blender's hair binding: each root's surface UV

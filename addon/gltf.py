@@ -23,6 +23,7 @@ EXPORT_ROLE = "Export"
 HAIR_TANGENT = "_HAIR_TANGENT"   # point vector: the mean hair direction, for an engine's sheen, in glTF's axes (+Y up)
 FIN_WEIGHT = "_FIN_WEIGHT"       # point float, on fins: the grazing chord's share (coverage 1 - (1 - alpha)^weight)
 FINS_EXTRA = "pelt_fins"         # node extra of the glTF's fin node (a separate node, left out by default)
+SURFACE_COLOUR = "Color"          # point colour (COLOR_0): Colour Source's colour, times each shell's base colour
 
 
 def _image(name, rgba, existing=None):
@@ -41,7 +42,9 @@ def _image(name, rgba, existing=None):
     return im
 
 
-def _material(name, image):
+def _material(name, image, vertex_colour=False):
+    """Principled BSDF with ``image`` as base colour and alpha; ``vertex_colour``: times the mesh's
+    colour attribute (glTF's base colour x COLOR_0, which the exporter writes from this pattern)."""
     mat = bpy.data.materials.new(name)
     mat.use_nodes = True
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
@@ -52,7 +55,17 @@ def _material(name, image):
     tex = nodes.new("ShaderNodeTexImage")
     tex.image = image
     tex.extension = "REPEAT"
-    links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+    colour = tex.outputs["Color"]
+    if vertex_colour:
+        painted = nodes.new("ShaderNodeVertexColor")
+        painted.layer_name = SURFACE_COLOUR
+        mix = nodes.new("ShaderNodeMix")
+        mix.data_type, mix.blend_type = "RGBA", "MULTIPLY"
+        mix.inputs["Factor"].default_value = 1.0
+        links.new(colour, mix.inputs[6])
+        links.new(painted.outputs["Color"], mix.inputs[7])
+        colour = mix.outputs[2]
+    links.new(colour, bsdf.inputs["Base Color"])
     links.new(tex.outputs["Alpha"], bsdf.inputs["Alpha"])
     out = nodes.new("ShaderNodeOutputMaterial")
     links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
@@ -123,7 +136,12 @@ def make_export_ready(fur, mesh, slices, separate_fins=False) -> dict:
     shell_faces = np.flatnonzero(keep & (kind == A.KIND_SHELL))
     per_slot = np.full(len(drawn), -1)
     per_slot[slot[kind[keep] == A.KIND_SHELL]] = shell_faces
-    look = dict(root=tuple(s.root_color), tip=tuple(s.tip_color), self_shadow=float(s.self_shadow))
+    # Colour Source: the textures hold the root-to-tip tint (white to Tip Tint) and COLOR_0 the surface's
+    # colour at each vertex (core glTF multiplies them); the averaged sheen is then tinted by it too
+    painted = s.surface_color > 0.5 and A.COLOR in mesh.attributes
+    colours = attribute(mesh, A.COLOR, 4) if painted else None
+    look = dict(root=(1.0, 1.0, 1.0) if painted else tuple(s.root_color), tip=tuple(s.tip_tint) if painted else tuple(s.tip_color),
+                self_shadow=float(s.self_shadow))
     sheen = float(s.sheen_strength) * X.sheen_average(pixels(s.lut), _tilt(tangent, normal)) if s.lut is not None else 0.0
     colour = pixels(s.color_image)
     groups = [pixels(r.image) for r in s.shell_images]
@@ -135,12 +153,12 @@ def make_export_ready(fur, mesh, slices, separate_fins=False) -> dict:
                                weight=float(weight[f]), fill=float(fill[f]), height=float(height[f]), slices=slices,
                                sheen=sheen, **look)
         images.append(_image(f"Pelt {fur.name} Export Shell {j}", rgba))
-        materials.append(_material(f"Pelt {fur.name} Export Shell {j}", images[-1]))
+        materials.append(_material(f"Pelt {fur.name} Export Shell {j}", images[-1], painted))
         _extras(materials[-1], fur, float(height[f]), sheen)
     if (kind == A.KIND_FIN).any():
         rgba = X.fin_texture(pixels(s.fin_image), s.fin_brightness, sheen=sheen, **look)
         fin_image = _image(f"Pelt {fur.name} Export Fin", rgba)
-        fin_material = _material(f"Pelt {fur.name} Export Fin", fin_image)
+        fin_material = _material(f"Pelt {fur.name} Export Fin", fin_image, painted)
         _extras(fin_material, fur, None, sheen)
     fin_weight = attribute(mesh, A.FIN_WEIGHT) if A.FIN_WEIGHT in mesh.attributes else None
     slot_of = np.full(len(kind), -1)
@@ -148,14 +166,14 @@ def make_export_ready(fur, mesh, slices, separate_fins=False) -> dict:
     fin_mesh = None
     if separate_fins:
         shells = keep & (kind != A.KIND_FIN)
-        new = _compact(mesh, start, total, loops, shells, slot_of[shells], tangent, normal, f"{fur.name} Export")
+        new = _compact(mesh, start, total, loops, shells, slot_of[shells], tangent, normal, f"{fur.name} Export", colours=colours)
         fins = keep & (kind == A.KIND_FIN)
         if fins.any():
             fin_mesh = _compact(mesh, start, total, loops, fins, np.zeros(int(fins.sum()), np.int64), tangent, normal,
-                                f"{fur.name} Fins Export", fin_weight)
+                                f"{fur.name} Fins Export", fin_weight, colours)
             fin_mesh.materials.append(fin_material)
     else:
-        new = _compact(mesh, start, total, loops, keep, slot, tangent, normal, f"{fur.name} Export", fin_weight)
+        new = _compact(mesh, start, total, loops, keep, slot, tangent, normal, f"{fur.name} Export", fin_weight, colours)
     for m in materials + ([fin_material] if fin_material and not separate_fins else []):
         new.materials.append(m)
     every = images + ([fin_image] if fin_image else [])
@@ -164,10 +182,11 @@ def make_export_ready(fur, mesh, slices, separate_fins=False) -> dict:
             "texture_bytes": sum(B.image_bytes(im) for im in every), "draw_calls": len(new.materials)}
 
 
-def _compact(mesh, start, total, loops, keep, slot, tangent, normal, name, fin_weight=None):
+def _compact(mesh, start, total, loops, keep, slot, tangent, normal, name, fin_weight=None, colours=None):
     """A new mesh of the kept faces, sorted by material slot (the exporter's primitive order), with the
     coat's UVs, the skin's normals (the live materials shade every card with them), the hair direction
-    and, given ``fin_weight`` (point floats of ``mesh``), the fins' chord weight."""
+    and, given ``fin_weight`` (point floats of ``mesh``), the fins' chord weight, and given ``colours``
+    (point RGBA), the surface's colour as the colour attribute glTF writes as COLOR_0."""
     order = np.flatnonzero(keep)[np.argsort(slot, kind="stable")]
     slot = np.sort(slot, kind="stable")
     counts = total[order]
@@ -198,6 +217,9 @@ def _compact(mesh, start, total, loops, keep, slot, tangent, normal, name, fin_w
     # are, so the tangent is stored already turned: (x, y, z) -> (x, z, -y), the exporter's +Y Up default
     tangent = np.stack([tangent[:, 0], tangent[:, 2], -tangent[:, 1]], axis=1)
     new.attributes.new(HAIR_TANGENT, "FLOAT_VECTOR", "POINT").data.foreach_set("vector", np.ascontiguousarray(tangent, np.float32).ravel())
+    if colours is not None:
+        new.color_attributes.new(SURFACE_COLOUR, "FLOAT_COLOR", "POINT").data.foreach_set(
+            "color", np.ascontiguousarray(colours[used], np.float32).ravel())
     if fin_weight is not None:
         weight = fin_weight[used]
         weight = np.where(weight > 1e-6, weight, 1.0)   # 1 (the coat's mean chord) where a vertex has none, as the fin material reads it

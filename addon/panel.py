@@ -133,7 +133,20 @@ def _draw_strands(layout, coat):
 def _draw_look(layout, coat):
     s = coat.pelt
     col = layout.column()
-    for key in ("root_color", "tip_color", "self_shadow", "sheen_strength", "sheen_shadowing", "shininess",
+    col.prop(s, "color_source")
+    if s.color_source == "IMAGE":
+        col.template_ID(s, "color_image", open="image.open")
+    elif s.color_source == "ATTRIBUTE":
+        if s.surface is not None and s.surface.type == "MESH":
+            col.prop_search(s, "color_attribute", s.surface.data, "color_attributes")
+        else:
+            col.prop(s, "color_attribute")
+    if s.color_error:
+        col.label(text=s.color_error, icon="ERROR")
+    on_surface = s.color_source != "COAT"
+    for key in (("tip_tint",) if on_surface else ("root_color", "tip_color")):
+        col.prop(s, key)
+    for key in ("self_shadow", "sheen_strength", "sheen_shadowing", "shininess",
                 "shell_fade_angle", "fin_fade_angle"):
         col.prop(s, key)
 

@@ -65,6 +65,8 @@ def _property(row):
         return StringProperty(default=row.default, **kw)
     if row.kind == "object":
         return PointerProperty(type=bpy.types.Object, **kw)
+    if row.kind == "image":
+        return PointerProperty(type=bpy.types.Image, **kw)
     if row.kind == "vector":
         return FloatVectorProperty(size=3, default=row.default, **kw)
     if row.kind == "color":
@@ -89,6 +91,8 @@ class PELT_PG_fur(bpy.types.PropertyGroup):
                                 description="The user preset the coat was last given (empty: its Preset)")
     strand_settings: BoolProperty(default=False, options={"HIDDEN"},
                                   description="The per-strand settings hold the coat's strands (files from before them: params_json)")
+    color_error: StringProperty(name="Colour Error", default="", options={"HIDDEN"},
+                                description="Why Colour Source could not be read (empty: it was)")
     bake_error: StringProperty(name="Bake Error", default="", options={"HIDDEN"},
                                description="Why the last automatic rebake was refused (the textures are as they were)")
     texture_bytes: IntProperty(name="Texture Bytes", default=0, options={"HIDDEN"})

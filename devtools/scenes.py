@@ -38,8 +38,9 @@ def scaled_shape_key(obj, factor, name):
 
 def attribute(mesh, name):
     attr = mesh.attributes[name]
-    width = {"FLOAT": 1, "INT": 1, "FLOAT_VECTOR": 3, "FLOAT2": 2, "BOOLEAN": 1}[attr.data_type]
-    key = {"FLOAT": "value", "INT": "value", "BOOLEAN": "value", "FLOAT_VECTOR": "vector", "FLOAT2": "vector"}[attr.data_type]
+    width = {"FLOAT": 1, "INT": 1, "FLOAT_VECTOR": 3, "FLOAT2": 2, "BOOLEAN": 1, "FLOAT_COLOR": 4}[attr.data_type]
+    key = {"FLOAT": "value", "INT": "value", "BOOLEAN": "value", "FLOAT_VECTOR": "vector", "FLOAT2": "vector",
+           "FLOAT_COLOR": "color"}[attr.data_type]
     dtype = np.int32 if attr.data_type == "INT" else (bool if attr.data_type == "BOOLEAN" else np.float32)
     a = np.empty(len(attr.data) * width, dtype)
     attr.data.foreach_get(key, a)

@@ -15,7 +15,7 @@ from .raster import FurTextures, estimate_bytes, fin_height_texels, generate, ge
 from .steps import run_steps, scaled
 from .shells import draw_order, needed_shells, shell_fills, shell_weights, slice_depths, slice_depths_8bit, slice_of_height, stable_count
 from .strands import Strands, blue_noise, mean_lean, place_strands
-from .surface import coat_vertex_count, uv_density
+from .surface import coat_vertex_count, image_at_points, uv_density
 
 __all__ = [
     "FurParams", "Param", "ParamSpec", "SPECS", "GIB",
@@ -24,5 +24,5 @@ __all__ = [
     "FurTextures", "generate", "generate_steps", "estimate_bytes", "shell_heights", "fin_height_texels",
     "mip_chain", "downsample", "anisotropic_lut", "kajiya_kay",
     "PRESETS", "PRESET_DESCRIPTIONS", "PRESETS_FILE", "preset", "read_preset", "preset_text",
-    "uv_density", "coat_vertex_count", "motion", "run_steps", "scaled",
+    "uv_density", "coat_vertex_count", "image_at_points", "motion", "run_steps", "scaled",
 ]

@@ -21,7 +21,7 @@ from . import world
 from .nodetree import Tree, add_driver, interface, rebuilds
 
 SHADING_NAME = "Pelt Fur Shading"
-SHADING_VERSION = 18
+SHADING_VERSION = 19
 SHADING_TAG = "pelt_shading_version"
 LIGHTS_TAG = "pelt_lights_key"
 
@@ -49,6 +49,7 @@ def shading_group():
         ("Sheen", "INPUT", "NodeSocketColor", {"default_value": (0, 0, 0, 1)}),
         ("Irradiance", "INPUT", "NodeSocketColor", {"default_value": (0, 0, 0, 1)}),
         ("Is Fin", "INPUT", "NodeSocketFloat", {"default_value": 0.0}),
+        ("Surface RGB", "INPUT", "NodeSocketColor", {"default_value": (0, 0, 0, 1)}),   # pelt_color, where Colour Source gives one
         *S.interface_inputs(S.LOOK),   # the look: Root Color … Sheen Shadowing
     ])
     t = Tree(tree)
@@ -69,10 +70,15 @@ def shading_group():
     t.set(shade.inputs["Factor"], I["Height"])
     t.set(shade.inputs["A"], I["Self Shadow"])
     t.set(shade.inputs["B"], 1.0)
+    # the root colour: the coat's own plus the surface's under this point (pelt_color, Colour Source;
+    # 0 where the coat has none, and the coat's own colours then read black), whose tip is it times
+    # Tip Tint, so a pattern runs root to tip. Added, not switched: no flag among the object
+    # attributes, of which 4.5's EEVEE reads only so many
+    surface = I["Surface RGB"]
     lerp = t.node("ShaderNodeMix", data_type="RGBA", blend_type="MIX")
     t.set(lerp.inputs["Factor"], I["Height"])
-    t.set(lerp.inputs[6], I["Root Color"])
-    t.set(lerp.inputs[7], I["Tip Color"])
+    t.set(lerp.inputs[6], t.vmath("ADD", I["Root Color"], surface))
+    t.set(lerp.inputs[7], t.vmath("ADD", I["Tip Color"], t.vmath("MULTIPLY", surface, I["Tip Tint"])))
     dim = t.math("MULTIPLY", I["Brightness"], shade.outputs["Result"])
     albedo = t.vmath("SCALE", lerp.outputs[2], scale=dim)
     sheen_scale = t.math("MULTIPLY", I["Sheen Strength"], shade.outputs["Result"])
@@ -298,6 +304,7 @@ def _common(t: Tree, lights, tangent=None, fixed=None):
     shade.name = "Pelt Fur Shading"
     t.link(height, shade.inputs["Height"])
     t.link(density, shade.inputs["Density"])
+    t.link(attr(A.COLOR).outputs["Color"], shade.inputs["Surface RGB"])
     t.link(to_world_n.outputs[0], shade.inputs["Base Normal"])
     t.link(sheen.outputs["Sheen"], shade.inputs["Sheen"])
     t.link(sheen.outputs["Irradiance"], shade.inputs["Irradiance"])
@@ -311,7 +318,8 @@ def _common(t: Tree, lights, tangent=None, fixed=None):
         if socket_name in fixed:
             continue
         look = t.node("ShaderNodeAttribute", attribute_type="OBJECT", attribute_name=look_attribute(key))
-        t.link(look.outputs["Color"] if socket_name.endswith("Color") else look.outputs["Fac"], shade.inputs[socket_name])
+        # (by the row's kind: 4.5's EEVEE reads a float property's Color output as non-zero)
+        t.link(look.outputs["Color"] if row.kind == "color" else look.outputs["Fac"], shade.inputs[socket_name])
     for target, socket in (("EEVEE", "Shader"), ("CYCLES", "Cycles Shader")):
         out = t.node("ShaderNodeOutputMaterial", target=target)
         t.link(shade.outputs[socket], out.inputs["Surface"])

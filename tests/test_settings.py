@@ -30,7 +30,7 @@ def test_every_setting_a_user_changes_comes_from_its_row(blender):
     for key, row in rows.items():
         prop = fur_props[key]
         assert prop.name == row.name and prop.description == row.help, key
-        if row.kind == "object":
+        if row.kind in ("object", "image"):
             continue
         default = prop.default_array if getattr(prop, "is_array", False) else prop.default
         assert close(tuple(default) if row.kind in ("vector", "color") else default, row.default), (key, default, row.default)
@@ -77,7 +77,7 @@ def test_every_rows_input_exists_with_the_rows_default(blender):
                 default = tuple(default) if row.kind in ("vector", "color") else default
                 assert close(default, row.input_default), (group, name, default, row.input_default)
         extra = set(have) - {name for name, _ in S.inputs_of(group)} - {"Geometry", "Coverage", "Height", "Brightness",
-                                                                       "Base Normal", "Density", "Sheen", "Irradiance", "Is Fin"}
+                                                                       "Base Normal", "Density", "Sheen", "Irradiance", "Is Fin", "Surface RGB"}
         assert not extra, (group, extra)   # nothing but the table's inputs (and the shading group's own data)
 
 

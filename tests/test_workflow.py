@@ -611,6 +611,9 @@ def test_the_panel_shows_every_setting_and_only_the_fields_a_mode_needs(blender)
     for auto in (True, False):
         fur.pelt.auto_shells = auto
         seen |= set(_drawn(panel, fur, context))
+    for source in ("IMAGE", "ATTRIBUTE"):   # (each shows its own field, and Tip Tint for the root colours)
+        fur.pelt.color_source = source
+        seen |= set(_drawn(panel, fur, context))
     groups = set(SP.NAMES)
     settings = {p.identifier for p in fur.pelt.bl_rna.properties if p.identifier != "rna_type" and not p.is_hidden}
     missing = settings - groups - seen - {"preset", "name"}   # (name: every PropertyGroup's own)

@@ -16,7 +16,7 @@ from ... import furgen
 from ...shaders import materials as M
 from ..geometry.core import find_core
 from .. import strands as SP
-from . import sync
+from . import colour, sync
 from .build import build as build_coat
 from .owners import (PeltError, all_coats, check_surface, coat_of, drop_orphans, fur_name, owned, quiet, rename_for,
                      sharers)
@@ -144,10 +144,12 @@ def remove(fur):
     others = sharers(fur)
     name = fur.name
     mesh = fur.data
+    surface = fur.pelt.surface
     bpy.data.objects.remove(fur)
     if mesh is not None and mesh.users == 0:
         bpy.data.meshes.remove(mesh)
     drop_orphans(items)
+    colour.drop(surface)   # the image's reading on the surface, unless another coat reads it
     for heir in others:   # what passed on takes the name of a coat that holds it
         rename_for(heir, [x for x in owned(heir) if x in items and x.name.startswith(f"Pelt {name} ")
                           or x in items and x.name in (f"Pelt {name}", f"Pelt Lights {name}")])

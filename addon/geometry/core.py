@@ -12,7 +12,7 @@ from . import cache, inputs as GI
 from .nodes import delete, named, on_domain, remove, sample, store, switch, xy
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 21  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 22  # bump when the tree changes: files made by older versions get rebuilt
 CORE_TAG = "pelt_core_version"   # the ID property that marks the core group (its name is for people)
 
 CORE_OUTPUTS = [("Skin", "OUTPUT", "NodeSocketGeometry", {}), ("Fins", "OUTPUT", "NodeSocketGeometry", {}),
@@ -221,6 +221,13 @@ def _build_core(t: Tree):
     normal = t.vmath("NORMALIZE", t.node("GeometryNodeInputNormal").outputs["Normal"])
     geo = store(t, geo, A.BASE_NORMAL, normal, "FLOAT_VECTOR", "POINT")
     geo = store(t, geo, A.DENSITY, density, "FLOAT", "POINT")
+    # the surface's colour (Colour Source) at each skin point, for every shell and fin above it; a coat
+    # without one stores nothing (the switch takes a single value: whether a name is given)
+    no_colour = t.node("FunctionNodeCompare", data_type="STRING", operation="EQUAL")
+    t.set(no_colour.inputs[8], I["Color Map"])   # the string sockets (A and B name several)
+    no_colour.inputs[9].default_value = ""
+    coloured = store(t, geo, A.COLOR, named(t, I["Color Map"], "FLOAT_COLOR").outputs["Attribute"], "FLOAT_COLOR", "POINT")
+    geo = switch(t, "GEOMETRY", no_colour.outputs[0], coloured, geo)
     # texture coordinates in tiles; without the named UV map, a planar projection of the positions
     uv = named(t, I["UV Map"], "FLOAT_VECTOR")
     pos = t.node("GeometryNodeInputPosition").outputs[0]
@@ -238,7 +245,7 @@ def _build_core(t: Tree):
     # by it times its relative height
     geo = store(t, geo, A.LIFT, t.vmath("SCALE", lean, scale=t.math("MULTIPLY", I["Height"], length)), "FLOAT_VECTOR", "POINT")
     geo = store(t, geo, A.KIND, A.KIND_SHELL, "INT", "FACE")
-    skin = remove(t, geo, (I["UV Map"], I["Comb Map"], "pelt_lean"))   # pelt_uv carries the UVs, scaled
+    skin = remove(t, geo, (I["UV Map"], I["Comb Map"], I["Color Map"], "pelt_lean"))   # pelt_uv carries the UVs, scaled; pelt_color the colour
     # (a coat without fins skips the edge pass: the switch evaluates only the branch it picks)
     weight = switch(t, "FLOAT", I["Fins"], 1.0, _chord_weight(t, skin, normal, I["Height"]))
     skin = store(t, skin, A.FIN_WEIGHT, weight, "FLOAT", "POINT")
