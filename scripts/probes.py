@@ -558,7 +558,7 @@ PROBES = [
           ("tests/test_materials.py::test_lights_group_follows_each_light_with_simple_drivers",)),
     # --- issue 29: colour from the surface -----------------------------------------------------------------
     Probe("the surface colour never reaches the fur", "shaders/materials.py",
-          '    t.set(lerp.inputs[6], t.vmath("ADD", I["Root Color"], surface))', '    t.set(lerp.inputs[6], I["Root Color"])',
+          '    t.link(attr(A.COLOR).outputs["Color"], shade.inputs["Surface RGB"])\n', "",
           ("tests/test_surface_colour.py::test_the_fur_takes_the_surface_images_colour_square_by_square[EEVEE]",)),
     Probe("a coat of its own colours stores the surface colour anyway", "addon/geometry/core.py",
           '    geo = switch(t, "GEOMETRY", no_colour.outputs[0], coloured, geo)', "    geo = coloured",
