@@ -186,8 +186,8 @@ GEOMETRY_SETTINGS = [
             GEOMETRY, {COAT: "Density Mask"}),
     Setting("length_map", "string", "Length Map", "", "Vertex group or attribute scaling the height: no fur where it is zero",
             SHOT, {COAT: "Length Map", MOTION: "Length Map"}),
-    Setting(None, "string", "Color Map", "", "The surface's colour attribute the coat carries as its root colour (set by Pelt)",
-            inputs={COAT: "Color Map"}, value=color_map_name),
+    Setting("color_map", "string", "Color Map", "", "The surface's colour attribute the coat carries as its root colour "
+            "(set by Pelt from Colour Source when it could be read)", None, {COAT: "Color Map"}, hidden=True),
     Setting("uv_map", "string", "UV Map", "UVMap", "The surface's UV map the tiles follow (the active one when the coat was made)",
             UV, {COAT: "UV Map"}),
     Setting("uv_scale", "float", "UV Scale", 4.0, "Tiles per UV unit (set by Pelt from the UV map and the tile size)",

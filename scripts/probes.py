@@ -572,6 +572,11 @@ PROBES = [
     Probe("converted curves leave the surface colour out", "addon/curves.py",
           '    if data["color"] is not None:   # Colour Source', '    if False:   # Colour Source',
           ("tests/test_surface_colour.py::test_the_converted_curves_carry_the_surface_colour",)),
+    Probe("a later sync pushes a colour source that failed", "settings.py",
+          '"(set by Pelt from Colour Source when it could be read)", None, {COAT: "Color Map"}, hidden=True),',
+          '"(set by Pelt from Colour Source when it could be read)", None, {COAT: "Color Map"}, hidden=True, '
+          'to_input=lambda v, s: color_map_name(s)),',
+          ("tests/test_surface_colour.py::test_a_colour_attribute_gives_the_fur_its_colour_and_a_missing_one_changes_nothing",)),
     # --- issue 23: the coat in a game engine -------------------------------------------------------------
     Probe("the default glTF carries the fins", "addon/coat/baking.py",
           "        if fins and fin_mesh is not None:", "        if fin_mesh is not None:",

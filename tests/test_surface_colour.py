@@ -175,6 +175,10 @@ def test_a_colour_attribute_gives_the_fur_its_colour_and_a_missing_one_changes_n
     top = got[base[:, 2] > 0.5]
     assert len(top) > 50 and np.allclose(top, COLOURS[0], atol=1e-5)   # above the equator: the painted red
     assert "Paint" not in live.attributes                              # carried once, as pelt_color
+    fur.pelt.color_attribute = "Missing again"                         # refused ...
+    blender.addon.coat.sync.geometry(fur)                              # ... and a later sync keeps what was read
+    assert np.allclose(attribute(evaluated(fur), blender.attributes.COLOR)[:, :3][base[:, 2] > 0.5], COLOURS[0], atol=1e-5)
+    fur.pelt.color_attribute = "Paint"
     fur.pelt.color_source = "COAT"
     assert blender.attributes.COLOR not in evaluated(fur).attributes  # a coat's own colours store nothing
 
