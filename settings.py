@@ -204,8 +204,6 @@ GEOMETRY_SETTINGS = [
     # geometry settings with no input of their own
     Setting("color_source", "enum", "Colour Source", "COAT", "Where the fur's colour comes from", COLOR,
             limits={"items": COLOR_SOURCES}),
-    Setting("surface_color", "float", "Surface Colour", 0.0, "1 once the coat carries its surface's colour (set by Pelt "
-            "from Colour Source when it could be read)", None, limits={"min": 0.0, "max": 1.0}, hidden=True),
     Setting("color_image", "image", "Colour Image", None, "The image read through the surface's UV map (Colour Source: Image)", COLOR),
     Setting("color_attribute", "string", "Colour Attribute", "Col",
             "The surface's colour attribute (Colour Source: Attribute); point or face-corner colours, read at each point", COLOR),
@@ -251,11 +249,12 @@ def motion_parts(settings) -> tuple:
 # --- the look: rows in the order of the fur shading group's inputs ----------------------------------
 
 LOOK_SETTINGS = [
-    # with a surface colour (Colour Source) the materials add pelt_color to these: they read black then
+    # while the coat carries a surface colour (Colour Source, color_map) the materials add pelt_color to
+    # these: they read black then
     _spec("root_color", redo=LOOK_ONLY, inputs={LOOK: "Root Color"}, limits={"subtype": "COLOR"}, label="Root Color",
-          to_input=lambda v, s: (0.0, 0.0, 0.0) if s.surface_color > 0.5 else v),
+          to_input=lambda v, s: (0.0, 0.0, 0.0) if s.color_map else v),
     _spec("tip_color", redo=LOOK_ONLY, inputs={LOOK: "Tip Color"}, limits={"subtype": "COLOR"}, label="Tip Color",
-          to_input=lambda v, s: (0.0, 0.0, 0.0) if s.surface_color > 0.5 else v),
+          to_input=lambda v, s: (0.0, 0.0, 0.0) if s.color_map else v),
     Setting("self_shadow", "float", "Self Shadow", 0.35, "Brightness at the roots (fraction), standing in for hair shadowing hair",
             LOOK_ONLY, {LOOK: "Self Shadow"}, {"min": 0.0, "max": 1.0}),
     Setting("sheen_strength", "float", "Sheen", 0.6, "Strength of the anisotropic highlight (multiplier)",

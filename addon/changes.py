@@ -92,9 +92,8 @@ def color(fur, _context=None):
         with quiet(fur):
             s.color_error = str(e)
         return
-    with quiet(fur):   # what the coat now reads: later syncs push these, never a source that failed
+    with quiet(fur):   # what the coat now reads: later syncs push it, never a source that failed
         s.color_error = ""
-        s.surface_color = float(s.color_source != "COAT")
         s.color_map = S.color_map_name(s)
     sync.geometry(fur)
     sync.look(fur)

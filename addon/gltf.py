@@ -138,7 +138,7 @@ def make_export_ready(fur, mesh, slices, separate_fins=False) -> dict:
     per_slot[slot[kind[keep] == A.KIND_SHELL]] = shell_faces
     # Colour Source: the textures hold the root-to-tip tint (white to Tip Tint) and COLOR_0 the surface's
     # colour at each vertex (core glTF multiplies them); the averaged sheen is then tinted by it too
-    painted = s.surface_color > 0.5 and A.COLOR in mesh.attributes
+    painted = bool(s.color_map) and A.COLOR in mesh.attributes
     colours = attribute(mesh, A.COLOR, 4) if painted else None
     look = dict(root=(1.0, 1.0, 1.0) if painted else tuple(s.root_color), tip=tuple(s.tip_tint) if painted else tuple(s.tip_color),
                 self_shadow=float(s.self_shadow))

@@ -55,17 +55,14 @@ def main(argv=None):
     ratio = float(np.median([m[1]["frameMs"] / s[1]["frameMs"] for s, m in zip(stock_runs, module_runs)]))
     (s_img, s_info), (m_img, m_info), (n_img, _) = stock_runs[0], module_runs[0], runs[-1]
 
-    def iou(a, b):
-        return float((a & b).sum() / max((a | b).sum(), 1))
-
     see_through = (live > 0.02) & (live < 0.9)
     out = ~bare
     rows = []
     for name, img in (("stock GLTFLoader, default export (shells)", s_img), ("pelt.js, fins off", n_img),
                       ("pelt.js, export with fins", m_img)):
         a = img[..., 3]
-        rows.append((name, f"{iou(a > 0.5, live > 0.5):.3f}", f"{a[see_through].mean() / live[see_through].mean():.2f}",
-                     f"{iou((a > 0.1) & out, (live > 0.1) & out):.3f}"))
+        rows.append((name, f"{metrics.iou(a > 0.5, live > 0.5):.3f}", f"{a[see_through].mean() / live[see_through].mean():.2f}",
+                     f"{metrics.iou((a > 0.1) & out, (live > 0.1) & out):.3f}"))
     report.line(f"The demo's bear, its default coat exported by Export Fur (glTF) ({default['draw_calls']} fur draw calls; "
                 f"with Fins on, {with_fins['draw_calls']}), at the demo's camera, {args.size} px, against EEVEE's live coat "
                 f"(8 samples), alpha only:")

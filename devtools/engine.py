@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .glb import to_gltf_axes
+
 ENGINE = Path(__file__).resolve().parents[1] / "engines" / "three"
 CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
 
@@ -46,12 +48,6 @@ def validate(*paths):
     return _node("validate.mjs", *paths)
 
 
-def gltf_axes(v):
-    """Blender's +Z-up vector in glTF's +Y-up axes."""
-    x, y, z = v
-    return [float(x), float(z), float(-y)]
-
-
 def camera(scene):
     """The scene camera as the harness takes it (square renders: the fit angle is the vertical one)."""
     import bpy
@@ -60,7 +56,7 @@ def camera(scene):
     cam = scene.camera
     turn = Matrix(((1, 0, 0), (0, 0, 1), (0, -1, 0)))   # Blender's world to glTF's
     q = (turn @ cam.matrix_world.to_3x3().normalized()).to_quaternion()
-    return {"position": gltf_axes(cam.matrix_world.translation), "quaternion": [q.x, q.y, q.z, q.w],
+    return {"position": to_gltf_axes(cam.matrix_world.translation), "quaternion": [q.x, q.y, q.z, q.w],
             "yfov_degrees": math.degrees(cam.data.angle), "near": cam.data.clip_start, "far": cam.data.clip_end}
 
 
@@ -72,7 +68,7 @@ def lights(scene, fill=0.0):
     out = []
     for o in scene.objects:
         if o.type == "LIGHT" and o.data.type == "SUN" and not o.hide_render:
-            out.append({"type": "directional", "direction": gltf_axes(o.matrix_world.col[2][:3]),
+            out.append({"type": "directional", "direction": to_gltf_axes(o.matrix_world.col[2][:3]),
                         "color": list(o.data.color), "intensity": float(o.data.energy)})
     if fill > 0:
         out.append({"type": "hemisphere", "sky": [1, 1, 1], "ground": [0.3, 0.3, 0.3], "intensity": fill})

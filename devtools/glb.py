@@ -35,6 +35,12 @@ def glb_accessor(js, blob, index):
     return np.ascontiguousarray(rows).view(dtype).reshape(acc["count"], width)
 
 
+def to_gltf_axes(v):
+    """Blender's +Z up to glTF's +Y up: one vector, as a list (the exporter's default conversion)."""
+    x, y, z = v
+    return [float(x), float(z), float(-y)]
+
+
 def from_gltf_axes(v):
     """glTF's +Y up to Blender's +Z up (the exporter's default conversion)."""
     v = np.asarray(v)

@@ -567,7 +567,7 @@ PROBES = [
           "    if srgb:\n", "    if False:\n",
           ("tests/test_surface_colour.py::test_image_at_points_reads_the_texel_under_each_corner_and_averages_a_vertexs_corners",)),
     Probe("the glTF leaves the surface colour out", "addon/gltf.py",
-          "    painted = s.surface_color > 0.5 and A.COLOR in mesh.attributes", "    painted = False",
+          "    painted = bool(s.color_map) and A.COLOR in mesh.attributes", "    painted = False",
           ("tests/test_surface_colour.py::test_the_gltf_carries_the_surface_colour_as_vertex_colours",)),
     Probe("converted curves leave the surface colour out", "addon/curves.py",
           '    if data["color"] is not None:   # Colour Source', '    if False:   # Colour Source',

@@ -318,7 +318,7 @@ def _common(t: Tree, lights, tangent=None, fixed=None):
         if socket_name in fixed:
             continue
         look = t.node("ShaderNodeAttribute", attribute_type="OBJECT", attribute_name=look_attribute(key))
-        # (by the row's kind: 4.5's EEVEE reads a float property's Color output as non-zero)
+        # (by the row's kind, not its name: Tip Tint is a colour too)
         t.link(look.outputs["Color"] if row.kind == "color" else look.outputs["Fac"], shade.inputs[socket_name])
     for target, socket in (("EEVEE", "Shader"), ("CYCLES", "Cycles Shader")):
         out = t.node("ShaderNodeOutputMaterial", target=target)

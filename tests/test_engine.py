@@ -36,8 +36,9 @@ def three(scene, glb, **job):
     return out
 
 
-def iou(a, b):
-    return float((a & b).sum() / max((a | b).sum(), 1))
+def body(alpha):
+    """The opaque body, away from the fringe: where a render and its 5-pixel neighbourhood are opaque."""
+    return (alpha > 0.99) & (metrics.box_blur(alpha, 5) > 0.99)
 
 
 def high_pass_energy(lum, mask):
@@ -90,7 +91,7 @@ def test_a_stock_importer_shows_the_default_export_as_fur_without_cards(blender,
     export(blender, fur, tmp_path / "fins.glb", fins=True)
     (default, info), = three(scene, tmp_path / "coat.glb")
     (alone, _), (cards, _) = three(scene, tmp_path / "fins.glb", jobs=[{"hide": [f"{fur.name} Fins"]}, {}])
-    inside = (alone[..., 3] > 0.99) & (metrics.box_blur(alone[..., 3], 5) > 0.99)   # the body, away from the fringe
+    inside = body(alone[..., 3])
     assert inside.mean() > 0.2
     lum = {k: metrics.luminance(v[..., :3]) for k, v in (("default", default), ("alone", alone), ("cards", cards))}
     energy = {k: high_pass_energy(v, inside) for k, v in lum.items()}
@@ -119,19 +120,19 @@ def test_the_module_draws_the_live_coats_silhouette_and_fins_raise_its_fringe(bl
         {"module": True}, {"module": True, "options": {"fins": False}}, {"hide": [f"{fur.name} Fins"]}])
     assert info["patched"] == {"shells": 16, "fins": 1, "lut": True}
     alpha = module[..., 3]
-    assert iou(alpha > 0.5, live > 0.5) >= 0.9
+    assert metrics.iou(alpha > 0.5, live > 0.5) >= 0.9
     see_through = (live > 0.02) & (live < 0.9)
     assert see_through.sum() > 100
     assert alpha[see_through].mean() == pytest.approx(live[see_through].mean(), rel=0.30)
     out = ~bare
 
     def fringe(a):
-        return iou((a > 0.1) & out, (live > 0.1) & out)
+        return metrics.iou((a > 0.1) & out, (live > 0.1) & out)
 
     assert fringe(alpha) > fringe(no_fins[..., 3]) + 0.1
     assert fringe(alpha) > fringe(stock[..., 3]) + 0.1   # what the stock view loses at the silhouette
     # and the fins fade where the skin faces the viewer: no cards over the body (as in the stock test)
-    inside = (no_fins[..., 3] > 0.99) & (metrics.box_blur(no_fins[..., 3], 5) > 0.99)
+    inside = body(no_fins[..., 3])
     lum, plain = metrics.luminance(module[..., :3]), metrics.luminance(no_fins[..., :3])
     assert lum[inside].mean() == pytest.approx(plain[inside].mean(), rel=0.05)
     assert high_pass_energy(lum, inside) <= 1.5 * high_pass_energy(plain, inside)

@@ -165,10 +165,10 @@ def test_a_colour_attribute_gives_the_fur_its_colour_and_a_missing_one_changes_n
     fur.pelt.color_attribute = "Missing"
     fur.pelt.color_source = "ATTRIBUTE"
     assert "Missing" in fur.pelt.color_error                      # said in the panel ...
-    assert fur.pelt.surface_color == 0.0                          # ... and the coat as it was
+    assert fur.pelt.color_map == ""                               # ... and the coat as it was
     assert blender.attributes.COLOR not in evaluated(fur).attributes
     fur.pelt.color_attribute = "Paint"
-    assert fur.pelt.color_error == "" and fur.pelt.surface_color == 1.0
+    assert fur.pelt.color_error == "" and fur.pelt.color_map == "Paint"
     live = evaluated(fur)
     got = attribute(live, blender.attributes.COLOR)[:, :3]
     base = attribute(live, "pelt_base_normal")
@@ -246,11 +246,12 @@ def test_the_gltf_carries_the_surface_colour_as_vertex_colours(blender, tmp_path
     import subprocess
     import sys
     import bpy
-    from test_export import IMPORT_AND_RENDER, glb_json
+    from devtools.glb import read_glb
+    from test_export import IMPORT_AND_RENDER
     scene, skin, fur, checker, index = checker_coat(blender)
     squares, on = square_of_each_pixel(scene, skin, fur, index)
     blender.addon.coat.baking.export_gltf(bpy.context, fur, str(tmp_path / "fur.glb"), include_surface=False)
-    js = glb_json(tmp_path / "fur.glb")
+    js, _blob = read_glb(tmp_path / "fur.glb")
     prims = [p for m in js["meshes"] for p in m["primitives"]]
     assert prims and all("COLOR_0" in p["attributes"] for p in prims)
     for o in list(bpy.data.objects):

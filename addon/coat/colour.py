@@ -64,17 +64,14 @@ def refresh(fur):
         attr.data.foreach_set("color", np.ascontiguousarray(colour).ravel())
         me.update()
     else:
-        drop(surface, keep=fur)
+        drop(surface)
 
 
-def drop(surface, keep=None):
-    """Remove Pelt's image colour from ``surface`` unless a coat on it (other than one being removed,
-    or ``keep``) still reads it."""
+def drop(surface):
+    """Remove Pelt's image colour from ``surface`` unless a coat on it still reads it."""
     from .owners import all_coats
     if surface is None or surface.type != "MESH" or A.SURFACE_COLOR not in surface.data.attributes:
         return
     readers = [c for c in all_coats() if c.pelt.surface == surface and c.pelt.color_source == "IMAGE"]
-    if keep is not None:
-        readers = [c for c in readers if c != keep] if keep.pelt.color_source != "IMAGE" else readers
     if not readers:
         surface.data.attributes.remove(surface.data.attributes[A.SURFACE_COLOR])
