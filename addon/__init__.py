@@ -8,8 +8,12 @@ from . import handlers, operators, panel, props
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(props.CLASSES + operators.CLASSES + panel.CLASSES)
 
 
-def _menu(self, _context):
-    self.layout.operator("pelt.add_fur", icon="OUTLINER_OB_CURVES")
+def _menu(self, context):
+    obj = context.active_object
+    if obj is not None and obj.type == "CURVES":   # a groom: its surface's coat from it
+        self.layout.operator("pelt.fur_from_curves", icon="OUTLINER_OB_CURVES")
+    else:
+        self.layout.operator("pelt.add_fur", icon="OUTLINER_OB_CURVES")
 
 
 def register():

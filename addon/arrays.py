@@ -15,6 +15,19 @@ def attribute(mesh, name, width=1) -> np.ndarray:
     return a.reshape(-1, width) if width > 1 else a
 
 
+def triangulated(mesh):
+    """A mesh's points and its triangles: (positions (V, 3), the face corners of each triangle (T, 3),
+    the vertex of each corner (L,))."""
+    pos = np.empty(len(mesh.vertices) * 3, np.float32)
+    mesh.vertices.foreach_get("co", pos)
+    mesh.calc_loop_triangles()
+    tris = np.empty(len(mesh.loop_triangles) * 3, np.int32)
+    mesh.loop_triangles.foreach_get("loops", tris)
+    corner_vertex = np.empty(len(mesh.loops), np.int32)
+    mesh.loops.foreach_get("vertex_index", corner_vertex)
+    return pos.reshape(-1, 3), tris.reshape(-1, 3), corner_vertex
+
+
 def pixels(im) -> np.ndarray:
     """An image's pixels, (height, width, 4) float32, row 0 at the bottom."""
     a = np.empty(im.size[0] * im.size[1] * 4, np.float32)

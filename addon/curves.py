@@ -13,7 +13,7 @@ from .. import furgen
 from ..furgen import curves as C
 from .. import attributes as A
 from ..shaders import materials as M
-from .arrays import attribute
+from .arrays import attribute, triangulated
 from .coat.owners import CURVES, QUIET, drop_orphans, owned
 from .coat.params import params_of
 from .geometry.inputs import measuring
@@ -51,14 +51,8 @@ def _measured_skin(fur, at_rest):
     the density mask, per point. ``at_rest``: on the surface's original mesh (see surface_at_rest)."""
     with surface_at_rest(fur.pelt.surface) if at_rest else nullcontext(), measuring([fur]):
         me = fur.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
-        pos = np.empty(len(me.vertices) * 3, np.float32)
-        me.vertices.foreach_get("co", pos)
-        me.calc_loop_triangles()
-        tris = np.empty(len(me.loop_triangles) * 3, np.int32)
-        me.loop_triangles.foreach_get("loops", tris)
-        corner_vert = np.empty(len(me.loops), np.int32)
-        me.loops.foreach_get("vertex_index", corner_vert)
-        return {"pos": pos.reshape(-1, 3), "tri_loops": tris.reshape(-1, 3), "corner_vert": corner_vert,
+        pos, tris, corner_vert = triangulated(me)
+        return {"pos": pos, "tri_loops": tris, "corner_vert": corner_vert,
                 "uv": attribute(me, A.UV, 2), "lift": attribute(me, A.LIFT, 3),
                 "normal": attribute(me, A.BASE_NORMAL, 3), "density": attribute(me, A.DENSITY),
                 "color": attribute(me, A.COLOR, 4) if A.COLOR in me.attributes else None}

@@ -13,6 +13,7 @@ from .. import furgen
 from ..settings import FUR_SHADOWS
 from ..shaders import materials as M
 from . import curves as CV
+from . import groom as GR
 from . import live
 from . import presets as P
 from .coat import baking, build, life, shot, textures
@@ -472,10 +473,40 @@ class PELT_OT_export_gltf(_OnCoat, bpy.types.Operator, ExportHelper):
         return {"FINISHED"}
 
 
+class PELT_OT_fur_from_curves(bpy.types.Operator):
+    """Make or update the coat of the surface this hair groom is bound to so that it matches the groom:
+    its density, length, direction, thickness, curl and colour, as maps on the surface and coat settings"""
+
+    bl_idname = "pelt.fur_from_curves"
+    bl_label = "Fur from Curves"
+    bl_options = {"REGISTER", "UNDO"}
+
+    preset: EnumProperty(name="Preset", items=preset_items,
+                         description="Textures and look of a new coat (a coat the surface has keeps its own)")
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return context.mode == "OBJECT" and obj is not None and obj.type == "CURVES"
+
+    def execute(self, context):
+        try:
+            with _Progress(context) as step:
+                prefs = _prefs(context)
+                fur, result = GR.fur_from_curves(context, context.active_object, preset=self.preset, progress=step,
+                                                 vertex_limit=prefs.vertex_limit if prefs else life.DEFAULT_VERTEX_LIMIT)
+        except ValueError as e:
+            self.report({"ERROR"}, f"Pelt: {e}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Pelt: '{fur.name}' from {result.located:,} curves: {result.density:,.0f} hairs per unit area, "
+                              f"height {result.max_height:.4g}")
+        return {"FINISHED"}
+
+
 def menu_export(self, context):
     self.layout.operator(PELT_OT_export_gltf.bl_idname, text="Pelt Fur (.glb)")
 
 
 CLASSES = (PELT_OT_add_fur, PELT_OT_bake_textures, PELT_OT_remove_fur, PELT_OT_preset_apply, PELT_OT_preset_add,
            PELT_OT_paint_comb, PELT_OT_paint_length, PELT_OT_paint_density, PELT_OT_bake_motion, PELT_OT_bake_to_mesh, PELT_OT_refresh_lights,
-           PELT_OT_update_shot, PELT_OT_convert_to_curves, PELT_OT_export_gltf)
+           PELT_OT_update_shot, PELT_OT_convert_to_curves, PELT_OT_export_gltf, PELT_OT_fur_from_curves)

@@ -36,7 +36,7 @@ class _Pelt:
     @classmethod
     def poll(cls, context):
         obj = context.active_object
-        return obj is not None and obj.type == "MESH"
+        return obj is not None and obj.type in ("MESH", "CURVES")
 
 
 class _Sub(_Pelt):
@@ -52,6 +52,10 @@ class _Sub(_Pelt):
 
 
 def _draw_main(layout, context):
+    obj = context.active_object
+    if obj is not None and obj.type == "CURVES":   # a groom: make its surface's coat from it
+        layout.operator("pelt.fur_from_curves", icon="OUTLINER_OB_CURVES")
+        return
     coat = _coat(context)
     if coat is None:
         layout.operator("pelt.add_fur", icon="OUTLINER_OB_CURVES")

@@ -84,23 +84,28 @@ def write(settings, furgen_params, label: str):
     """Set every per-strand group from ``furgen_params`` (a FurParams). A texture map becomes a packed
     float image the coat owns, named after it."""
     for name in NAMES:
-        spec, param, group = SPECS[name], getattr(furgen_params, name), getattr(settings, name)
-        b = lambda v: to_blender(spec, v)   # noqa: E731
-        if param.kind == "fixed":
-            group.mode, group.value = "FIXED", b(param.a)
-        elif param.kind == "texture":
-            group.mode, group.map_low, group.map_high = "TEXTURE", b(param.a), b(param.b)
-            group.image = _map_image(f"Pelt {label} {name.replace('_', ' ').title()} Map", param.map, name, group.image)
+        write_param(getattr(settings, name), name, getattr(furgen_params, name), label)
+
+
+def write_param(group, name, param, label: str):
+    """Set one per-strand group (``PELT_PG_strand_<name>``) from a FurGen Param."""
+    spec = SPECS[name]
+    b = lambda v: to_blender(spec, v)   # noqa: E731
+    if param.kind == "fixed":
+        group.mode, group.value = "FIXED", b(param.a)
+    elif param.kind == "texture":
+        group.mode, group.map_low, group.map_high = "TEXTURE", b(param.a), b(param.b)
+        group.image = _map_image(f"Pelt {label} {name.replace('_', ' ').title()} Map", param.map, name, group.image)
+    else:
+        group.mode = "RANDOM"
+        group.distribution = param.kind.upper()
+        if param.kind == "uniform":
+            group.minimum, group.maximum = b(param.a), b(param.b)
+        elif param.kind == "normal":
+            group.mean, group.deviation = b(param.a), b(param.b)
         else:
-            group.mode = "RANDOM"
-            group.distribution = param.kind.upper()
-            if param.kind == "uniform":
-                group.minimum, group.maximum = b(param.a), b(param.b)
-            elif param.kind == "normal":
-                group.mean, group.deviation = b(param.a), b(param.b)
-            else:
-                group.median, group.sigma = b(param.a), param.b
-            group.value = b(param.mean_hint(spec))   # what Fixed would start from
+            group.median, group.sigma = b(param.a), param.b
+        group.value = b(param.mean_hint(spec))   # what Fixed would start from
 
 
 def _map_image(label, data, name, existing):

@@ -31,10 +31,12 @@ in samples), hours a frame on the bear here.
                                                               cameras, a few configurations, no EEVEE curves
     .venv/bin/python -m benchmarks.tradeoff --headline PX     only the default coat against the curves at the main camera, PX pixels
     .venv/bin/python -m benchmarks.tradeoff --curve-samples   only EEVEE's curves at 1 and 4 samples (seconds)
+    .venv/bin/python -m benchmarks.tradeoff --groom           a sphere groomed with Blender's procedural hair assets,
+                                                              Fur from Curves' coat against the groom itself
 
 Writes DIR/tradeoff.csv, DIR/tradeoff.md and DIR/tradeoff.png (SSIM against render-time ratio, the
 Pareto front marked); the other modes DIR/fringe.md, DIR/fringe_engines.md, DIR/lod.md and
-DIR/curve_samples.md and DIR/headline_PX.md. Every figure is from the software renderer this machine has.
+DIR/curve_samples.md, DIR/headline_PX.md and DIR/groom.md. Every figure is from the software renderer this machine has.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ import argparse
 import csv
 import math
 import sys
+import time
 from pathlib import Path
 
 from devtools.blender import ROOT, evaluate, install  # noqa: E402  (sets the user folder before bpy)
@@ -239,6 +242,8 @@ def main(argv=None):
                     help="only the resolved fringe IoU on the bear (main and grazing cameras, a few configurations, no EEVEE curves)")
     ap.add_argument("--fringe-engines", action="store_true",
                     help="only whether Cycles' curves stand in for EEVEE's in the resolved fringe (the quick sphere, 128 px, about 13 minutes)")
+    ap.add_argument("--groom", action="store_true",
+                    help="only Fur from Curves' coat against the procedural groom it was made from")
     ap.add_argument("--seeds", type=int, default=0, metavar="N",
                     help="--fringe: also the default for N more draws of the coat's strands, each against its own curves")
     args = ap.parse_args(argv)
@@ -250,6 +255,8 @@ def main(argv=None):
     TWICE = args.repeat or not args.quick
     IMAGES = args.images
     pelt = install()
+    if args.groom:
+        return groom(pelt, args.size or 128, args.samples or 2, args.out)
     if args.lod:
         return level_of_detail(pelt, args.lod, samples, args.out)
     if args.headline:
@@ -381,6 +388,131 @@ def headline(pelt, size, samples, out):
     report.write()
     print(f"headline {size} px: coat {coat_s:.2f} s, curves {curves_s:.1f} s, {curves_s / coat_s:.0f}x, SSIM {ssim:.3f}", flush=True)
     return 0
+
+
+GROOM_DENSITY = 20000.0   # hairs per unit area: about 250 000 curves on the sphere, fur rather than stubble
+PROFILE = ("Set Hair Curve Profile", {"Radius": 0.0003})
+GROOMS = {   # Blender's procedural hair assets after Generate Hair Curves
+    "frizzed": (("Frizz Hair Curves", {"Distance": 0.002}), PROFILE),
+    "curled in clumps": (("Curl Hair Curves", {"Radius": 0.003, "Frequency": 6.0, "Curl Start": 0.2}),
+                         ("Frizz Hair Curves", {"Distance": 0.002}), PROFILE),
+}
+
+
+def groom_reference(pelt, fur, groom_obj):
+    """The groom drawn with the coat's own curve material (as the main table's curves are): Convert to
+    Curves makes the material and the look it reads, then the curves are swapped for the groom's, given
+    the attributes that material reads (height along each hair, the skin normal at its root)."""
+    curves, _ = pelt.addon.curves.convert(bpy.context, fur, segments=2, name="Groom (drawn)")
+    src = groom_obj.data
+    n_curves, n_points = len(src.curves), len(src.points)
+    data = src.copy()
+    first = np.empty(n_curves, np.int32)
+    data.curves.foreach_get("first_point_index", first)
+    counts = np.diff(np.append(first, n_points))
+    pos = np.empty(n_points * 3, np.float32)
+    data.points.foreach_get("position", pos)
+    pos = pos.reshape(-1, 3)
+    curve_of = np.repeat(np.arange(n_curves), counts)
+    step = np.r_[0.0, np.linalg.norm(np.diff(pos, axis=0), axis=1)]
+    step[first] = 0.0
+    along = np.cumsum(step)
+    along -= along[first][curve_of]
+    total = np.maximum(np.bincount(curve_of, step, n_curves), 1e-12)
+    root = pos[first]
+    normal = root / np.linalg.norm(root, axis=1, keepdims=True)   # the sphere's normal at each root
+    A = pelt.attributes
+
+    def add(name, kind, domain, values, key="value"):
+        if name in data.attributes:
+            data.attributes.remove(data.attributes[name])
+        data.attributes.new(name, kind, domain).data.foreach_set(key, np.ascontiguousarray(values, np.float32).ravel())
+
+    add(A.HEIGHT, "FLOAT", "POINT", along / total[curve_of])
+    add(A.DENSITY, "FLOAT", "POINT", np.ones(n_points))
+    add(A.BASE_NORMAL, "FLOAT_VECTOR", "POINT", normal[curve_of], "vector")
+    add(pelt.addon.curves.SHADE, "FLOAT", "CURVE", np.ones(n_curves))
+    for m in list(curves.modifiers):   # the groom's points are already where they grow
+        curves.modifiers.remove(m)
+    old = curves.data
+    data.materials.clear()
+    data.materials.append(old.materials[0])
+    curves.data = data
+    bpy.data.hair_curves.remove(old)
+    curves.visible_shadow = True
+    return curves
+
+
+def groom(pelt, size, samples, out):
+    """Fur from Curves against the groom it reads: a sphere groomed with Blender's procedural hair assets
+    (Generate Hair Curves, then frizz, or curls that the Curl asset turns around guide hairs in clumps,
+    and a hair profile), the coat made from it at its defaults and at 64 shells, each against the groom
+    drawn as curves with the coat's own curve material, both casting shadows; the main table's figures."""
+    report = Report("groom", COMMAND, out)
+    report.line(f"A UV sphere (48 × 24) groomed with Blender's procedural hair assets: Generate Hair Curves at "
+                f"{GROOM_DENSITY:,.0f} hairs a unit area, 0.08 long, then the steps named; {size} px, EEVEE {samples} "
+                f"sample(s), one sun, both casting shadows. *Fur from Curves* builds the coat (its figures are what it "
+                f"read). The groom is drawn with the coat's own curve material; fringe IoU resolved as in the main "
+                f"table (the coat in EEVEE, the groom in Cycles, {FRINGE_SAMPLES} samples); mean colour is the coat's "
+                f"over the groom's on the fur both cover.")
+    rows = []
+    for label, steps in GROOMS.items():
+        rows += _groom_rows(pelt, size, samples, label, steps)
+    report.line()
+    report.table(["groom", "what", "vertices", "render (s)", "groom's render / coat's", "SSIM", "fringe IoU",
+                  "mean colour ratio", "Fur from Curves read"], rows)
+    report.write()
+    return 0
+
+
+def _groom_rows(pelt, size, samples, label, steps):
+    from devtools.scenes import bare_stage, procedural_groom, skin_sphere
+    bpy.ops.wm.read_factory_settings(use_empty=False)
+    import addon_utils
+    addon_utils.enable("bl_ext.user_default.pelt", default_set=True)
+    scene, _ = bare_stage(energy=3.0, sun_rotation=(55.0, 0.0, -35.0), camera=((0.0, -4.0, 0.3), (86.0, 0.0, 0.0)))
+    scene.render.film_transparent = True
+    skin = skin_sphere(48, 24, colour=(0.05, 0.035, 0.02))
+    hair = procedural_groom(skin, density=GROOM_DENSITY, length=0.08, points=8, steps=steps, apply=True)
+    bpy.context.view_layer.objects.active = hair
+    t = time.perf_counter()
+    assert bpy.ops.pelt.fur_from_curves() == {"FINISHED"}
+    read_s = time.perf_counter() - t
+    fur = pelt.addon.coat.owners.coat_of(skin)
+    s = fur.pelt
+    p = pelt.addon.coat.params.params_of(s)
+    read = (f"{read_s:.1f} s: density {s.density:,.0f}, height {s.height:.3f}, tilt {math.degrees(s.tilt.mean):.0f}° ± "
+            f"{math.degrees(s.tilt.deviation):.0f}°, curl {p.curl_radius.a * 1000:.1f} mm × {p.curl_turns.a:.1f} turns")
+    reference = groom_reference(pelt, fur, hair)
+    hair.hide_render = True
+    scene.render.hair_type = "STRIP"   # the true width, as Cycles draws it (see reference_curves)
+
+    def shown(*objs):
+        for o in (fur, reference):
+            o.hide_render = o not in objs
+
+    shown(reference)
+    ref, ref_s, _ = shoot(scene, size, samples, EEVEE, twice=False)   # minutes: once, as the main table's curves
+    ref_cycles = render(scene, size, FRINGE_SAMPLES, "CYCLES")[0]
+    keep(ref, f"groom {label}", "curves EEVEE")
+    keep(ref_cycles, f"groom {label}", "curves Cycles")
+    shown()
+    body = render(scene, size, FRINGE_SAMPLES, "CYCLES")[0][..., 3] > 0.5
+    name = f"{label} (" + ", ".join(a.replace(" Hair Curves", "") for a, _ in steps) + ")"
+    rows = [(name, "groom (curves)", f"{len(hair.data.points):,} points", f"{ref_s:.1f}", "", "1.000", "1.000", "1.00", read)]
+    for what, settings in (("default coat", dict(BASE)), ("64 shells", dict(BASE, auto_shells=False, shells=64))):
+        shown(fur)
+        apply(pelt, fur, settings, s.resolution, s.slices)
+        _, n = evaluate(fur, repeat=1)
+        img, _, coat_s = shoot(scene, size, samples, EEVEE)
+        keep(img, f"groom {label}", what)
+        ssim, _, _ = compare(img, ref, body)
+        fringe = coat_fringe(scene, size, (ref_cycles, body, None))
+        fur_px = (img[..., 3] > 0.5) & (ref[..., 3] > 0.5)
+        ratio = float(metrics.masked_mean(img, fur_px)[:3].mean() / max(float(metrics.masked_mean(ref, fur_px)[:3].mean()), 1e-9))
+        rows.append(("", what, f"{n:,}", f"{coat_s:.2f}", f"{ref_s / coat_s:.0f}×", f"{ssim:.3f}", f"{fringe:.3f}", f"{ratio:.2f}", ""))
+        print(f"groom {label}: {what}: coat {coat_s:.2f} s, groom {ref_s:.1f} s, SSIM {ssim:.3f}, fringe {fringe:.3f}", flush=True)
+    return rows
 
 
 SHADING_DENSITY = 10000.0   # hairs per unit area: about 125 000 curves on the sphere

@@ -576,3 +576,91 @@ def render(scene, size, samples, engine):
     img.pixels.foreach_get(px)
     bpy.data.images.remove(img)
     return px.reshape(size, size, 4), seconds
+
+
+HAIR_ASSETS = "procedural_hair_node_assets.blend"   # ships with Blender (datafiles/assets/nodes in 5.0, geometry_nodes in 4.5)
+
+
+def hair_assets():
+    """The path of Blender's own procedural hair node assets in this bpy."""
+    import glob as _glob
+    import bpy
+    found = _glob.glob(os.path.join(bpy.utils.resource_path("LOCAL"), "datafiles", "assets", "*", HAIR_ASSETS))
+    assert found, f"no {HAIR_ASSETS} in this Blender"
+    return found[0]
+
+
+def _asset_group(name):
+    import bpy
+    group = bpy.data.node_groups.get(name)
+    if group is None:
+        with bpy.data.libraries.load(hair_assets(), link=False) as (_src, dst):
+            dst.node_groups = [name]
+        group = bpy.data.node_groups[name]
+    return group
+
+
+def _set_inputs(mod, values):
+    """Set a node-group modifier's inputs by their names; a string given to a field input names an attribute."""
+    inputs = {i.name: i for i in mod.node_group.interface.items_tree if getattr(i, "in_out", None) == "INPUT"}
+    for name, value in values.items():
+        item = inputs[name] if name != "Surface Object" else next(i for i in inputs.values() if i.socket_type == "NodeSocketObject")
+        if isinstance(value, str) and item.socket_type != "NodeSocketMenu":
+            mod[item.identifier + "_use_attribute"] = True
+            mod[item.identifier + "_attribute_name"] = value
+        else:
+            mod[item.identifier] = value
+
+
+def procedural_groom(surface, *, density, length, uv_map="UVMap", seed=0, points=12, steps=(), name="Groom", apply=False):
+    """A hair-curves groom on ``surface`` made with Blender's procedural hair assets: Generate Hair Curves
+    (``density`` hairs per unit area, ``length`` long, ``points`` a hair, bound through ``uv_map``), then each of ``steps``,
+    (asset name, {input: value}) such as ("Curl Hair Curves", {"Radius": 0.01}). ``apply``: the modifiers
+    applied, so the curves are plain data. Returns the curves object."""
+    import bpy
+    curves = bpy.data.hair_curves.new(name)
+    obj = bpy.data.objects.new(name, curves)
+    for collection in surface.users_collection:
+        collection.objects.link(obj)
+    obj.parent = surface
+    curves.surface, curves.surface_uv_map = surface, uv_map
+    mod = obj.modifiers.new("Generate Hair Curves", "NODES")
+    mod.node_group = _asset_group("Generate Hair Curves")
+    _set_inputs(mod, {"Surface Object": surface, "Surface UV Map": uv_map, "Density": float(density),
+                      "Hair Length": float(length), "Control Points": int(points), "Seed": int(seed)})
+    for asset, values in steps:
+        step = obj.modifiers.new(asset, "NODES")
+        step.node_group = _asset_group(asset)
+        _set_inputs(step, values)
+    if apply:
+        activate(obj)
+        for m in list(obj.modifiers):
+            bpy.ops.object.modifier_apply(modifier=m.name)
+    return obj
+
+
+def hair_curves_data(obj, points, root_uv):
+    """Give the hair-curves object ``obj`` new curves: ``points`` (C, P, 3) in its space, roots at
+    ``root_uv`` (C, 2) in its surface UV map; its surface binding is kept."""
+    import bpy
+    old = obj.data
+    curves = bpy.data.hair_curves.new(old.name)
+    count, per = points.shape[:2]
+    curves.add_curves([per] * count)
+    curves.points.foreach_set("position", np.ascontiguousarray(points, np.float32).ravel())
+    curves.attributes.new("surface_uv_coordinate", "FLOAT2", "CURVE").data.foreach_set(
+        "vector", np.ascontiguousarray(root_uv, np.float32).ravel())
+    curves.surface, curves.surface_uv_map = old.surface, old.surface_uv_map
+    obj.data = curves
+    bpy.data.hair_curves.remove(old)
+    return obj
+
+
+def curve_arrays(obj):
+    """(points (C, P, 3), root UVs (C, 2)) of a hair-curves object whose curves all have P points."""
+    curves = obj.data
+    pos = np.empty(len(curves.points) * 3, np.float32)
+    curves.points.foreach_get("position", pos)
+    uv = np.empty(len(curves.curves) * 2, np.float32)
+    curves.attributes["surface_uv_coordinate"].data.foreach_get("vector", uv)
+    return pos.reshape(len(curves.curves), -1, 3).astype(np.float64), uv.reshape(-1, 2).astype(np.float64)

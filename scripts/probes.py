@@ -603,6 +603,30 @@ PROBES = [
           "      vec3 e = directionalLights[i].color * max(dot(pN, toLight), 0.0);\n"
           "      sheen += e * peltLobe(dot(pT, toLight), tv);\n      irradiance += e;\n",
           ("tests/test_engine.py::test_the_module_draws_the_live_coats_silhouette_and_fins_raise_its_fringe",)),
+    # --- Fur from Curves (issue 27) ---------------------------------------------------------------------
+    Probe("Fur from Curves paints the comb with U and V swapped", "furgen/groom.py",
+          "    comb[:, :2] = 0.5 + 0.5 * unit_dir * np.where(uv_len > 0, strength[cv], 0.0)[:, None]",
+          "    comb[:, :2] = 0.5 + 0.5 * unit_dir[:, ::-1] * np.where(uv_len > 0, strength[cv], 0.0)[:, None]",
+          ("tests/test_groom.py::test_a_procedural_groom_combed_towards_plus_u_gives_a_comb_map_towards_plus_u",)),
+    Probe("Fur from Curves reads the roots through the coat's UV map", "addon/groom.py",
+          "edges=edges.reshape(-1, 2), groom_uv=_corner_uv(me, uv_map), coat_uv=None)",
+          "edges=edges.reshape(-1, 2), groom_uv=_corner_uv(me, me.uv_layers.active.name), coat_uv=None)",
+          ("tests/test_groom.py::test_a_groom_on_half_the_surface_leaves_the_other_half_bare_read_through_its_own_uv_map",)),
+    Probe("Fur from Curves reads the density per skin area and not per tile", "furgen/groom.py",
+          "    counted = np.stack([raw, uv_area], axis=1)",
+          "    counted = np.stack([raw, area * float(uv_area.sum() / area.sum())], axis=1)",
+          ("tests/test_groom.py::test_a_coat_converted_to_curves_and_back_gives_back_its_settings_on_a_sphere",)),
+    Probe("Fur from Curves takes the radius for the thickness", "furgen/groom.py",
+          "        base, end = 2.0 * radius[first], 2.0 * radius[first + counts - 1]",
+          "        base, end = radius[first], radius[first + counts - 1]",
+          ("tests/test_groom.py::test_the_grooms_colour_thickness_and_curl_reach_the_coat",)),
+    Probe("Fur from Curves leaves the groom's colour behind", "addon/groom.py",
+          "        rgba = _colour_of(curves)", "        rgba = None",
+          ("tests/test_groom.py::test_the_grooms_colour_thickness_and_curl_reach_the_coat",)),
+    Probe("Fur from Curves reads the length map from the chords", "furgen/groom.py",
+          "    _, mean_rise = averaged(rise_on_coat, target_roots)",
+          "    _, mean_rise = averaged(chord_len, target_roots)",
+          ("tests/test_groom.py::test_the_demo_bear_converted_to_curves_and_back_gives_back_its_settings",)),
 ]
 
 
