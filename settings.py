@@ -204,7 +204,7 @@ GEOMETRY_SETTINGS = [
     # geometry settings with no input of their own
     Setting("color_source", "enum", "Colour Source", "COAT", "Where the fur's colour comes from", COLOR,
             limits={"items": COLOR_SOURCES}),
-    Setting("color_image", "image", "Colour Image", None, "The image read through the surface's UV map (Colour Source: Image)", COLOR),
+    Setting("surface_image", "image", "Colour Image", None, "The image read through the surface's UV map (Colour Source: Image)", COLOR),
     Setting("color_attribute", "string", "Colour Attribute", "Col",
             "The surface's colour attribute (Colour Source: Attribute); point or face-corner colours, read at each point", COLOR),
     Setting("shot_start", "int", "Shot Start", 0, "First frame of the shot the stable count covers (Start = End = 0: the scene's range)", SHOT),

@@ -139,7 +139,7 @@ def _draw_look(layout, coat):
     col = layout.column()
     col.prop(s, "color_source")
     if s.color_source == "IMAGE":
-        col.template_ID(s, "color_image", open="image.open")
+        col.template_ID(s, "surface_image", open="image.open")
     elif s.color_source == "ATTRIBUTE":
         if s.surface is not None and s.surface.type == "MESH":
             col.prop_search(s, "color_attribute", s.surface.data, "color_attributes")

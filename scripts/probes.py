@@ -603,6 +603,9 @@ PROBES = [
           "      vec3 e = directionalLights[i].color * max(dot(pN, toLight), 0.0);\n"
           "      sheen += e * peltLobe(dot(pT, toLight), tv);\n      irradiance += e;\n",
           ("tests/test_engine.py::test_the_module_draws_the_live_coats_silhouette_and_fins_raise_its_fringe",)),
+    Probe("Colour Source reads the coat's own colour texture", "addon/coat/colour.py",
+          "        im = s.surface_image\n        encoded", "        im = s.color_image\n        encoded",
+          ("tests/test_surface_colour.py::test_the_colour_image_is_the_users_through_rebakes_and_removal",)),
     # --- Fur from Curves (issue 27) ---------------------------------------------------------------------
     Probe("Fur from Curves paints the comb with U and V swapped", "furgen/groom.py",
           "    comb[:, :2] = 0.5 + 0.5 * unit_dir * np.where(uv_len > 0, strength[cv], 0.0)[:, None]",

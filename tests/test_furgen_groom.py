@@ -1,7 +1,5 @@
 """Reading a groom as coat settings (furgen.groom, bpy-free): a flat grid of skin with curves on it."""
 
-import math
-
 import numpy as np
 import pytest
 

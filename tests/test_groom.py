@@ -1,9 +1,7 @@
 """Fur from Curves (issue 27): a hair groom bound to a surface becomes a coat that matches it. Round trips
 through Convert to Curves, grooms made with Blender's procedural hair assets, and the operator's errors."""
 
-import glob
 import math
-import os
 
 import numpy as np
 import pytest
@@ -49,13 +47,8 @@ def _face_mean(me, per_corner):
     return out
 
 
-def _angles_3d(a, b):
-    cos = np.einsum("nd,nd->n", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
-    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-
-
 def _angles_apart(a, b):
-    """Degrees between 2-D directions, row by row."""
+    """Degrees between directions (2-D or 3-D), row by row."""
     cos = np.einsum("nd,nd->n", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
     return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
@@ -98,12 +91,12 @@ def _check_round_trip(before, after, fur):
     # carry a blend: those points and the ring around them are left out
     me = fur.pelt.surface.data
     edges = _arr(me.edges, "vertices", 2).astype(np.int64)
-    turn = _angles_3d(before["lean"][edges[:, 0]], before["lean"][edges[:, 1]])
+    turn = _angles_apart(before["lean"][edges[:, 0]], before["lean"][edges[:, 1]])
     blurred = np.zeros(len(me.vertices), bool)
     blurred[edges[turn > 30.0].ravel()] = True
     blurred[edges[blurred[edges].any(axis=1)].ravel()] = True
     assert blurred.mean() < 0.3
-    apart = _angles_3d(after["lean"][~blurred], before["lean"][~blurred])
+    apart = _angles_apart(after["lean"][~blurred], before["lean"][~blurred])
     assert apart.max() <= 10.0, f"comb {apart.max():.1f} degrees off at worst"
 
 

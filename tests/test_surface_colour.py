@@ -71,7 +71,7 @@ def checker_coat(pelt, source="IMAGE"):
     fur = pelt.addon.coat.owners.coat_of(skin)
     fur.pelt.sheen_strength = 0.0
     if source == "IMAGE":
-        fur.pelt.color_image = checker
+        fur.pelt.surface_image = checker
     fur.pelt.color_source = source
     assert fur.pelt.color_error == ""
     return scene, skin, fur, checker, index
@@ -183,19 +183,41 @@ def test_a_colour_attribute_gives_the_fur_its_colour_and_a_missing_one_changes_n
     assert blender.attributes.COLOR not in evaluated(fur).attributes  # a coat's own colours store nothing
 
 
+def test_the_colour_image_is_the_users_through_rebakes_and_removal(blender):
+    """The picked image is a setting of its own, never the coat's colour texture: a rebake keeps it and the
+    fur's colours, and removing the coat leaves it (it is the user's)."""
+    import bpy
+    scene, skin, fur, checker, index = checker_coat(blender)
+    reading = skin.data.attributes[blender.attributes.SURFACE_COLOR]
+    before = np.array([tuple(c.color) for c in reading.data])
+    exact = np.isclose(before[:, None, :3], COLOURS[None], atol=1e-3).all(axis=2)
+    assert exact[:, 0].mean() > 0.2 and exact[:, 1].mean() > 0.2, "points inside a square read its colour"
+    assert fur.pelt.color_image is not checker
+    fur.pelt.density = fur.pelt.density * 0.5
+    assert bpy.ops.pelt.bake_textures() == {"FINISHED"}
+    assert fur.pelt.surface_image is checker and fur.pelt.color_error == ""
+    reading = skin.data.attributes[blender.attributes.SURFACE_COLOR]
+    assert np.allclose(np.array([tuple(c.color) for c in reading.data]), before)
+    activate(fur)
+    assert bpy.ops.pelt.remove_fur() == {"FINISHED"}
+    assert bpy.data.images.get("Checker") is checker
+
+
 def test_an_image_that_cannot_be_read_is_refused_and_changes_nothing(blender):
     import bpy
     scene, skin, fur, checker, index = checker_coat(blender)
-    before = np.array(fur.pelt.color_image.pixels[:4])
+    reading = skin.data.attributes[blender.attributes.SURFACE_COLOR]
+    before = np.array([tuple(c.color) for c in reading.data])
     lost = bpy.data.images.new("Lost", 4, 4)
     lost.source, lost.filepath = "FILE", "/nonexistent/lost.png"
-    fur.pelt.color_image = lost
+    fur.pelt.surface_image = lost
     assert "not loaded" in fur.pelt.color_error
     skin.data.uv_layers[0].name = "Other"
-    fur.pelt.color_image = checker
+    fur.pelt.surface_image = checker
     assert "no UV map" in fur.pelt.color_error
     assert blender.attributes.SURFACE_COLOR in skin.data.attributes   # the last good reading stays
-    assert np.array_equal(np.array(checker.pixels[:4]), before)
+    reading = skin.data.attributes[blender.attributes.SURFACE_COLOR]
+    assert np.array_equal(np.array([tuple(c.color) for c in reading.data]), before)
     activate(fur)
     assert bpy.ops.pelt.remove_fur() == {"FINISHED"}
     assert blender.attributes.SURFACE_COLOR not in skin.data.attributes   # removing the coat removes its reading
@@ -237,6 +259,29 @@ def test_the_converted_curves_carry_the_surface_colour(blender):
     # (an EEVEE render of these curves takes minutes here), which the look it copies from the coat
     # holds black
     assert tuple(curves[blender.shaders.materials.look_attribute("root_color")]) == (0.0, 0.0, 0.0)
+
+
+@pytest.mark.render
+def test_the_converted_curves_render_the_surface_colour_square_by_square(blender):
+    """The converted curves' own render (Cycles: EEVEE takes minutes for curves here), at fewer hairs."""
+    import bpy
+    scene, skin, fur, checker, index = checker_coat(blender)
+    squares, on = square_of_each_pixel(scene, skin, fur, index)
+    fur.pelt.density = 8000.0
+    bpy.ops.pelt.bake_textures()
+    activate(fur)
+    assert bpy.ops.pelt.convert_to_curves(segments=4) == {"FINISHED"}
+    fur.hide_render = True
+    img = render_image(scene, size=SIZE, samples=16, engine="CYCLES", linear=True, shadows=False)
+    if __import__("os").environ.get("DBG"):
+        np.save("/tmp/curves_cyc.npy", img)
+    hair = img[..., 3] > 0.5
+    assert per_square_correlation(img, squares, hair & on & interior(squares)) >= 0.9
+    y, x = np.mgrid[0:SIZE, 0:SIZE] - (SIZE - 1) / 2
+    fringe = (img[..., 3] > 0.05) & ~on & (np.abs(x) > np.abs(y))
+    near = nearest_square(squares)
+    assert fringe.sum() > 50
+    assert per_square_correlation(img, near, fringe & (near >= 0)) >= 0.9
 
 
 @pytest.mark.render

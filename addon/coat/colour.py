@@ -22,7 +22,7 @@ def check(fur):
         return
     me = surface.data
     if s.color_source == "IMAGE":
-        im = s.color_image
+        im = s.surface_image
         if im is None:
             raise PeltError("Colour Source is Image: pick a Colour Image")
         if not im.has_data and tuple(im.size) == (0, 0):
@@ -52,7 +52,7 @@ def refresh(fur):
         me.uv_layers[s.uv_map].data.foreach_get("uv", uv)
         corner_vertex = np.empty(n, np.int32)
         me.loops.foreach_get("vertex_index", corner_vertex)
-        im = s.color_image
+        im = s.surface_image
         encoded = not im.is_float and im.colorspace_settings.name == "sRGB"   # byte pixels read as stored
         colour = furgen.image_at_points(pixels(im), uv.reshape(-1, 2), corner_vertex, len(me.vertices), srgb=encoded)
         attr = me.attributes.get(A.SURFACE_COLOR)
