@@ -135,6 +135,23 @@ def _write(me, name, kind, domain, values, key):
     attr.data.foreach_set(key, np.ascontiguousarray(values, np.float32).ravel())
 
 
+WEIGHT_STEPS = 1024   # a map's weights are written in steps of 1 / 1024 (one add call per step used)
+
+
+def _write_group(surface, name, weights):
+    """Make (or rewrite) the vertex group ``name`` with ``weights`` (V,) in [0, 1]: paintable afterwards in
+    Weight Paint, as Paint Density and Paint Length's groups are. Vertices of weight 0 are left out
+    (they read 0 all the same)."""
+    group = surface.vertex_groups.get(name) or surface.vertex_groups.new(name=name)
+    group.remove(list(range(len(weights))))
+    steps = np.round(np.clip(np.asarray(weights, np.float64), 0.0, 1.0) * WEIGHT_STEPS).astype(np.int64)
+    order = np.argsort(steps, kind="stable")
+    levels, starts = np.unique(steps[order], return_index=True)
+    for level, chunk in zip(levels, np.split(order, starts[1:])):
+        if level > 0:
+            group.add(chunk.tolist(), float(level) / WEIGHT_STEPS, "REPLACE")
+
+
 def fur_from_curves(context, obj, *, preset="bear", vertex_limit=life.DEFAULT_VERTEX_LIMIT, progress=None):
     """Make or update the coat of the surface ``obj`` is bound to so that it matches the groom: the
     surface gets the density mask, length map, comb map (and colour) as attributes, the coat the density,
@@ -151,7 +168,7 @@ def fur_from_curves(context, obj, *, preset="bear", vertex_limit=life.DEFAULT_VE
     except ValueError as e:
         raise PeltError(f"'{obj.name}': {e}") from None
     settings = {"density": result.density, "max_height": result.max_height, **result.params}
-    maps = {"uv_map": coat_uv_name, "density_mask": A.GROOM_DENSITY, "length_map": A.GROOM_LENGTH}
+    maps = {"uv_map": coat_uv_name, "density_mask": A.DENSITY_GROUP, "length_map": A.LENGTH_GROUP}
     try:   # every check before anything changes
         if fur is None:
             life.plan(surface, preset=preset, overrides={**settings, **maps}, vertex_limit=vertex_limit)
@@ -165,13 +182,13 @@ def fur_from_curves(context, obj, *, preset="bear", vertex_limit=life.DEFAULT_VE
         fur = life.create(context, surface, preset=preset, overrides={**settings, **maps}, vertex_limit=vertex_limit,
                           build=False)
     s = fur.pelt
-    _write(me, A.GROOM_DENSITY, "FLOAT", "POINT", result.density_mask, "value")
-    _write(me, A.GROOM_LENGTH, "FLOAT", "POINT", result.length_map, "value")
+    _write_group(surface, A.DENSITY_GROUP, result.density_mask)
+    _write_group(surface, A.LENGTH_GROUP, result.length_map)
     _write(me, s.comb_map or A.COMB, "FLOAT_COLOR", "CORNER", result.comb, "color")
     with quiet(fur):
         s.comb_map = s.comb_map or A.COMB
         s.density, s.height = result.density, result.max_height
-        s.density_mask, s.length_map = A.GROOM_DENSITY, A.GROOM_LENGTH
+        s.density_mask, s.length_map = A.DENSITY_GROUP, A.LENGTH_GROUP
         s.comb_angle = result.comb_angle
         for name, param in result.params.items():
             SP.write_param(getattr(s, name), name, param, fur.name)

@@ -9,6 +9,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
+from .. import attributes as A
 from .. import furgen
 from ..settings import FUR_SHADOWS
 from ..shaders import materials as M
@@ -350,7 +351,7 @@ class PELT_OT_paint_length(_PaintWeights, bpy.types.Operator):
     bl_idname = "pelt.paint_length"
     bl_label = "Paint Length"
     setting = "length_map"
-    group_name = "Pelt Length"
+    group_name = A.LENGTH_GROUP
 
 
 class PELT_OT_paint_density(_PaintWeights, bpy.types.Operator):
@@ -359,7 +360,7 @@ class PELT_OT_paint_density(_PaintWeights, bpy.types.Operator):
     bl_idname = "pelt.paint_density"
     bl_label = "Paint Density"
     setting = "density_mask"
-    group_name = "Pelt Density"
+    group_name = A.DENSITY_GROUP
 
 
 class PELT_OT_bake_to_mesh(_OnCoat, bpy.types.Operator):

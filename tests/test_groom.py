@@ -19,10 +19,20 @@ def _corner_uv(me, name):
     return _arr(me.uv_layers[name].data, "uv", 2).astype(np.float64)
 
 
-def _point_map(me, name):
-    """A density mask or length map per vertex: 1 where the name is empty or missing, as the coat reads it."""
+def _point_map(obj, name):
+    """A density mask or length map per vertex, as the coat reads it: 1 where the name is empty; a vertex
+    group's weights (0 where a vertex is not in it) or a point attribute."""
+    me = obj.data
     if not name:
         return np.ones(len(me.vertices))
+    group = obj.vertex_groups.get(name)
+    if group is not None:
+        out = np.zeros(len(me.vertices))
+        for v in me.vertices:   # a test's small mesh: no faster reader of vertex-group weights exists
+            for g in v.groups:
+                if g.group == group.index:
+                    out[v.index] = g.weight
+        return out
     if name in me.attributes:
         return _arr(me.attributes[name].data, "value", 1).astype(np.float64)
     raise AssertionError(f"no map {name!r}")
@@ -62,8 +72,8 @@ def _lean(pelt, fur):
 
 
 def _snapshot(pelt, fur):
-    s, me = fur.pelt, fur.pelt.surface.data
-    return {"density": s.density, "reach": s.height * _point_map(me, s.length_map), "lean": _lean(pelt, fur)}
+    s = fur.pelt
+    return {"density": s.density, "reach": s.height * _point_map(s.surface, s.length_map), "lean": _lean(pelt, fur)}
 
 
 def _round_trip(pelt, fur):
@@ -194,7 +204,7 @@ def test_a_groom_short_to_long_along_x_gives_a_length_map_that_follows_it(blende
     _restyle(groom, root + (points - root) * wanted(root[:, :, 0:1]))
     fur = _make_coat(blender, groom)
     me = obj.data
-    length = _point_map(me, fur.pelt.length_map)
+    length = _point_map(obj, fur.pelt.length_map)
     x = _arr(me.vertices, "co", 3)[:, 0]
     r = np.corrcoef(length, wanted(x))[0, 1]
     assert r >= 0.9, f"Pearson r {r:.3f}"
@@ -222,11 +232,12 @@ def test_a_groom_on_half_the_surface_leaves_the_other_half_bare_read_through_its
     scenes.hair_curves_data(groom, points[keep], root_uv[keep])
     fur = _make_coat(blender, groom)
     me = obj.data
-    mask = _point_map(me, fur.pelt.density_mask)
+    mask = _point_map(obj, fur.pelt.density_mask)
     y = _arr(me.vertices, "co", 3)[:, 1]
     bare = y < -math.sin(math.radians(15.0))   # the bare half, but the ring of points sharing faces with the edge
     assert mask[bare].max() <= 0.1, f"density mask up to {mask[bare].max():.2f} on the bare half"
     assert mask[y > 0.25].mean() >= 0.8
+    assert fur.pelt.density_mask in obj.vertex_groups and fur.pelt.length_map in obj.vertex_groups   # paintable maps
     assert fur.pelt.uv_map == "UVMap"   # the coat keeps the surface's active UV map; the groom read through its own
     groom.hide_render = True
     furred, bare = _furred_sides(bpy.context.scene, fur, obj)
