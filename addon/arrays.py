@@ -28,6 +28,26 @@ def triangulated(mesh):
     return pos.reshape(-1, 3), tris.reshape(-1, 3), corner_vertex
 
 
+def corner_uv(mesh, name) -> np.ndarray:
+    """UV map ``name`` of ``mesh``, per face corner: (L, 2) float32."""
+    uv = np.empty(len(mesh.loops) * 2, np.float32)
+    mesh.uv_layers[name].data.foreach_get("uv", uv)
+    return uv.reshape(-1, 2)
+
+
+def write_attribute(mesh, name, kind, domain, values):
+    """Set attribute ``name`` of ``mesh`` to ``values``, made anew if it is missing or of another type or
+    domain; colours as RGBA, vectors by their components."""
+    attr = mesh.attributes.get(name)
+    if attr is not None and (attr.domain != domain or attr.data_type != kind):
+        mesh.attributes.remove(attr)
+        attr = None
+    if attr is None:
+        attr = mesh.attributes.new(name, kind, domain)
+    key = "color" if kind in ("FLOAT_COLOR", "BYTE_COLOR") else ("value" if kind in ("FLOAT", "INT", "BOOLEAN") else "vector")
+    attr.data.foreach_set(key, np.ascontiguousarray(values, np.float32).ravel())
+
+
 def pixels(im) -> np.ndarray:
     """An image's pixels, (height, width, 4) float32, row 0 at the bottom."""
     a = np.empty(im.size[0] * im.size[1] * 4, np.float32)

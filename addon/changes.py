@@ -85,16 +85,12 @@ def shadows(fur, _context=None):
 def color(fur, _context=None):
     """Colour Source, its image or attribute: the surface's colour read again, the geometry's inputs and
     the look. A source that cannot be read says why in the panel and changes nothing."""
-    s = fur.pelt
     try:
-        colour.refresh(fur)
+        colour.apply(fur)   # what the coat now reads: later syncs push it, never a source that failed
     except ValueError as e:
         with quiet(fur):
-            s.color_error = str(e)
+            fur.pelt.color_error = str(e)
         return
-    with quiet(fur):   # what the coat now reads: later syncs push it, never a source that failed
-        s.color_error = ""
-        s.color_map = S.color_map_name(s)
     sync.geometry(fur)
     sync.look(fur)
 

@@ -9,13 +9,12 @@ import dataclasses
 import numpy as np
 
 from .. import attributes as A
-from .. import settings as S
 from ..furgen import groom as G
 from . import strands as SP
-from .arrays import attribute, triangulated
+from .arrays import attribute, corner_uv, triangulated, write_attribute
 from .coat import build, colour, life
 from .coat.params import check_texture_memory, params_of
-from .coat.owners import PeltError, coat_of, quiet
+from .coat.owners import PeltError, check_surface, coat_of, quiet
 from .curves import surface_at_rest
 
 
@@ -24,27 +23,21 @@ def _groom_surface(obj):
     if obj is None or obj.type != "CURVES":
         raise PeltError("Fur from Curves works on a hair curves object (Add > Curves > Empty Hair)")
     surface = obj.data.surface
-    if surface is None or surface.type != "MESH":
+    if surface is None:
         raise PeltError(f"'{obj.name}' is not bound to a surface mesh: set its Surface (Object Data > Surface)")
+    check_surface(surface)   # what any coat needs of its surface
     me = surface.data
     uv_map = obj.data.surface_uv_map or (me.uv_layers.active.name if me.uv_layers.active else "")
     if not uv_map or uv_map not in me.uv_layers:
         raise PeltError(f"'{surface.name}' has no UV map{f' {uv_map!r}' if uv_map else ''} to read the groom's roots through "
                         f"(set the curves' Surface UV Map)")
-    if len(me.polygons) == 0:
-        raise PeltError(f"'{surface.name}' has no faces to grow fur on")
     return surface, uv_map
 
 
-def _corner_uv(me, name):
-    uv = np.empty(len(me.loops) * 2, np.float32)
-    me.uv_layers[name].data.foreach_get("uv", uv)
-    return uv.reshape(-1, 2)
-
-
-def _colour_of(curves):
+def _colour_of(curves, first):
     """The groom's colour per curve (linear RGBA), from Pelt's own curve colour or the first colour
-    attribute on the curves or their points (a point colour read at the root); None if it has none."""
+    attribute on the curves or their points (a point colour read at the root, ``first`` each curve's
+    first point); None if it has none."""
     attrs = [a for a in curves.attributes if not a.name.startswith(".") and a.data_type in ("FLOAT_COLOR", "BYTE_COLOR")
              and a.domain in ("CURVE", "POINT")]
     attrs.sort(key=lambda a: (a.name != A.COLOR, a.domain != "CURVE"))
@@ -54,11 +47,7 @@ def _colour_of(curves):
     rgba = np.empty(len(attr.data) * 4, np.float32)
     attr.data.foreach_get("color", rgba)
     rgba = rgba.reshape(-1, 4)
-    if attr.domain == "POINT":
-        first = np.empty(len(curves.curves), np.int32)
-        curves.curves.foreach_get("first_point_index", first)
-        rgba = rgba[first]
-    return rgba
+    return rgba[first] if attr.domain == "POINT" else rgba
 
 
 _COLOUR_INPUTS = {"ShaderNodeBsdfHairPrincipled": "Color", "ShaderNodeBsdfHair": "Color", "ShaderNodeBsdfPrincipled": "Base Color"}
@@ -104,7 +93,7 @@ def read(context, obj):
         curves.curves.foreach_get("points_length", counts)
         root_uv = attribute(curves, "surface_uv_coordinate", 2).astype(np.float64)
         radius = attribute(curves, "radius") if "radius" in curves.attributes else None
-        rgba = _colour_of(curves)
+        rgba = _colour_of(curves, first)
     if counts.min() < 2:
         raise PeltError(f"'{obj.name}' has curves of a single point: every hair needs a root and a tip")
     to_surface = np.array(surface.matrix_world.inverted_safe() @ obj.matrix_world, np.float64)
@@ -121,18 +110,8 @@ def read(context, obj):
     me.edges.foreach_get("vertices", edges)
     mesh = G.SurfaceMesh(positions=pos, normals=normals.reshape(-1, 3), triangles=tris,
                          corner_vertex=corner_vertex, face_start=face_start, face_size=face_size,
-                         edges=edges.reshape(-1, 2), groom_uv=_corner_uv(me, uv_map), coat_uv=None)
+                         edges=edges.reshape(-1, 2), groom_uv=corner_uv(me, uv_map), coat_uv=None)
     return surface, uv_map, mesh, G.Groom(points=points, first=first, counts=counts, root_uv=root_uv, radius=radius, color=rgba)
-
-
-def _write(me, name, kind, domain, values, key):
-    attr = me.attributes.get(name)
-    if attr is not None and (attr.domain != domain or attr.data_type != kind):
-        me.attributes.remove(attr)
-        attr = None
-    if attr is None:
-        attr = me.attributes.new(name, kind, domain)
-    attr.data.foreach_set(key, np.ascontiguousarray(values, np.float32).ravel())
 
 
 WEIGHT_STEPS = 1024   # a map's weights are written in steps of 1 / 1024 (one add call per step used)
@@ -162,7 +141,7 @@ def fur_from_curves(context, obj, *, preset="bear", vertex_limit=life.DEFAULT_VE
     coat_uv_name = fur.pelt.uv_map if fur is not None else (active.name if active is not None else uv_map)   # as Add Fur's
     if coat_uv_name not in surface.data.uv_layers:
         raise PeltError(f"'{surface.name}' has no UV map '{coat_uv_name}' (the coat's) to paint the comb in")
-    mesh = dataclasses.replace(mesh, coat_uv=_corner_uv(surface.data, coat_uv_name))
+    mesh = dataclasses.replace(mesh, coat_uv=corner_uv(surface.data, coat_uv_name))
     try:
         result = G.read_groom(mesh, groom)
     except ValueError as e:
@@ -184,7 +163,7 @@ def fur_from_curves(context, obj, *, preset="bear", vertex_limit=life.DEFAULT_VE
     s = fur.pelt
     _write_group(surface, A.DENSITY_GROUP, result.density_mask)
     _write_group(surface, A.LENGTH_GROUP, result.length_map)
-    _write(me, s.comb_map or A.COMB, "FLOAT_COLOR", "CORNER", result.comb, "color")
+    write_attribute(me, s.comb_map or A.COMB, "FLOAT_COLOR", "CORNER", result.comb)
     with quiet(fur):
         s.comb_map = s.comb_map or A.COMB
         s.density, s.height = result.density, result.max_height
@@ -193,16 +172,14 @@ def fur_from_curves(context, obj, *, preset="bear", vertex_limit=life.DEFAULT_VE
         for name, param in result.params.items():
             SP.write_param(getattr(s, name), name, param, fur.name)
         if result.color is not None:
-            _write(me, A.GROOM_COLOR, "FLOAT_COLOR", "POINT", result.color, "color")
+            write_attribute(me, A.GROOM_COLOR, "FLOAT_COLOR", "POINT", result.color)
             s.color_source, s.color_attribute, s.tip_tint = "ATTRIBUTE", A.GROOM_COLOR, (1.0, 1.0, 1.0)
         elif (plain := material_colour(obj)) is not None:   # one colour root to tip, as the groom's shader has it
             s.root_color = s.tip_color = plain
     me.update()
     try:
         if result.color is not None:
-            colour.refresh(fur)
-            with quiet(fur):
-                s.color_error, s.color_map = "", S.color_map_name(s)
+            colour.apply(fur)
         build.build(context, fur, progress)
     except Exception:
         if made:

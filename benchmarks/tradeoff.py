@@ -66,13 +66,18 @@ COMMAND = ".venv/bin/python -m benchmarks.tradeoff"   # this run's, as typed (ma
 FRINGE_SAMPLES = 16   # enough for coverage, not aliasing, in both engines (the ceiling rows show it)
 
 
-def sphere_scene(pelt, density):
+def sphere_stage():
+    """Factory settings, Pelt enabled, one sun and the camera on a dark 48 x 24 skin sphere: (scene, skin)."""
     from devtools.scenes import bare_stage, skin_sphere
     bpy.ops.wm.read_factory_settings(use_empty=False)
     import addon_utils
     addon_utils.enable("bl_ext.user_default.pelt", default_set=True)
     scene, _ = bare_stage(energy=3.0, sun_rotation=(55.0, 0.0, -35.0), camera=((0.0, -4.0, 0.3), (86.0, 0.0, 0.0)))
-    skin = skin_sphere(48, 24, colour=(0.05, 0.035, 0.02))
+    return scene, skin_sphere(48, 24, colour=(0.05, 0.035, 0.02))
+
+
+def sphere_scene(pelt, density):
+    scene, skin = sphere_stage()
     assert bpy.ops.pelt.add_fur(preset="bear", density=density, resolution=64) == {"FINISHED"}
     bpy.ops.mesh.primitive_plane_add(size=12, location=(0.0, 0.0, -1.1))   # a ground for the coat's shadow
     cam = scene.camera
@@ -466,13 +471,9 @@ def groom(pelt, size, samples, out):
 
 
 def _groom_rows(pelt, size, samples, label, steps):
-    from devtools.scenes import bare_stage, procedural_groom, skin_sphere
-    bpy.ops.wm.read_factory_settings(use_empty=False)
-    import addon_utils
-    addon_utils.enable("bl_ext.user_default.pelt", default_set=True)
-    scene, _ = bare_stage(energy=3.0, sun_rotation=(55.0, 0.0, -35.0), camera=((0.0, -4.0, 0.3), (86.0, 0.0, 0.0)))
+    from devtools.scenes import procedural_groom
+    scene, skin = sphere_stage()
     scene.render.film_transparent = True
-    skin = skin_sphere(48, 24, colour=(0.05, 0.035, 0.02))
     hair = procedural_groom(skin, density=GROOM_DENSITY, length=0.08, points=8, steps=steps, apply=True)
     bpy.context.view_layer.objects.active = hair
     t = time.perf_counter()

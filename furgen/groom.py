@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .curves import triangle_jacobians
 from .params import Param
 from .strands import mean_lean
 
@@ -245,17 +246,6 @@ def _check(surface: SurfaceMesh, groom: Groom):
         raise ValueError(f"groom color has {np.shape(groom.color)[0]} rows for {C} curves")
 
 
-def _uv_frames(positions, corner_vertex, triangles, uv):
-    """Per triangle, dP/du and dP/dv (T, 2, 3) in the given corner UVs (zero where the UVs have no area)."""
-    p = positions[corner_vertex[triangles]]
-    q = uv[triangles]
-    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-    a, b = q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]
-    det = a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1]
-    inv = np.where(np.abs(det) > 1e-14, 1.0 / np.where(det == 0, 1.0, det), 0.0)[:, None]
-    return np.stack([(e1 * b[:, 1:2] - e2 * a[:, 1:2]) * inv, (e2 * a[:, 0:1] - e1 * b[:, 0:1]) * inv], axis=1)
-
-
 def _corner_frames(surface, pos, cv, uv):
     """Per face corner, dP/du and dP/dv (L, 2, 3) from the corner and its two neighbours in the face: the
     frame the coat's node tree carries the comb's UV direction onto the skin with (core._direction_field),
@@ -268,7 +258,7 @@ def _corner_frames(surface, pos, cv, uv):
     nxt = start[face_of] + (offset + 1) % size[face_of]
     prv = start[face_of] + (offset - 1) % size[face_of]
     tri = np.stack([corner, nxt, prv], axis=1)
-    return _uv_frames(pos, cv, tri, uv)
+    return triangle_jacobians(pos[cv[tri]], uv[tri])
 
 
 def _to_uv(vec, frames):
@@ -392,12 +382,12 @@ def read_groom(surface: SurfaceMesh, groom: Groom, *, target_roots: float = 1000
     # far fewer, and are blurred less
     rounds = smoothing_rounds(per_point, target_roots)
     smooth = _smoother(surface.edges, V)
-    counted = np.stack([raw, uv_area], axis=1)
-    local = counted
-    for k in range(max(rounds, smoothing_rounds(per_point, target_roots / 20))):
+    mask_rounds = smoothing_rounds(per_point, target_roots / 20)   # the mask's, from fewer roots: its edges stay where the groom's are
+    counted = local = np.stack([raw, uv_area], axis=1)
+    for k in range(max(rounds, mask_rounds)):
         counted = smooth(counted)
-        if k + 1 == smoothing_rounds(per_point, target_roots / 20):
-            local = counted   # the mask's, from fewer roots: its edges stay where the groom's are
+        if k + 1 == mask_rounds:
+            local = counted
     n_s, a_s = counted[:, 0], counted[:, 1]
     def averaged(values, target):
         out = np.concatenate([raw[:, None], gather(values)], axis=1)
@@ -429,7 +419,7 @@ def read_groom(surface: SurfaceMesh, groom: Groom, *, target_roots: float = 1000
     # each strand's tilt from the normal and its azimuth around the comb
     lean = mean_side / np.maximum(mean_rise, 1e-300)[:, None]
     tilt = np.arctan2(np.linalg.norm(side, axis=1), np.maximum(rise, 0.0))
-    frames = _uv_frames(pos, cv, tris, coat_uv)
+    frames = triangle_jacobians(pos[cv[tris]], coat_uv[tris])
     uv_dir = _to_uv(lean[cv], _corner_frames(surface, pos, cv, coat_uv))
     uv_len = np.linalg.norm(uv_dir, axis=1)
     unit_dir = uv_dir / np.maximum(uv_len, 1e-300)[:, None]

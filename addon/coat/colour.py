@@ -10,8 +10,9 @@ import numpy as np
 
 from ... import furgen
 from ... import attributes as A
-from ..arrays import pixels
-from .owners import PeltError
+from ... import settings as S
+from ..arrays import corner_uv, pixels, write_attribute
+from .owners import PeltError, quiet
 
 
 def check(fur):
@@ -47,24 +48,26 @@ def refresh(fur):
         return
     me = surface.data
     if s.color_source == "IMAGE":
-        n = len(me.loops)
-        uv = np.empty(n * 2, np.float32)
-        me.uv_layers[s.uv_map].data.foreach_get("uv", uv)
-        corner_vertex = np.empty(n, np.int32)
+        corner_vertex = np.empty(len(me.loops), np.int32)
         me.loops.foreach_get("vertex_index", corner_vertex)
         im = s.surface_image
         encoded = not im.is_float and im.colorspace_settings.name == "sRGB"   # byte pixels read as stored
-        colour = furgen.image_at_points(pixels(im), uv.reshape(-1, 2), corner_vertex, len(me.vertices), srgb=encoded)
-        attr = me.attributes.get(A.SURFACE_COLOR)
-        if attr is not None and (attr.domain != "POINT" or attr.data_type != "FLOAT_COLOR"):
-            me.attributes.remove(attr)
-            attr = None
-        if attr is None:
-            attr = me.attributes.new(A.SURFACE_COLOR, "FLOAT_COLOR", "POINT")
-        attr.data.foreach_set("color", np.ascontiguousarray(colour).ravel())
+        colour = furgen.image_at_points(pixels(im), corner_uv(me, s.uv_map), corner_vertex, len(me.vertices), srgb=encoded)
+        write_attribute(me, A.SURFACE_COLOR, "FLOAT_COLOR", "POINT", colour)
         me.update()
     else:
         drop(surface)
+
+
+def apply(fur):
+    """Read the surface's colour again (:func:`refresh`; PeltError on a source that cannot be read, with
+    nothing changed) and make it what the coat carries: the geometry's Color Map is only ever a reading
+    that succeeded."""
+    refresh(fur)
+    s = fur.pelt
+    with quiet(fur):
+        s.color_error = ""
+        s.color_map = S.color_map_name(s)
 
 
 def drop(surface):
