@@ -15,6 +15,8 @@ FIN_WEIGHT = "pelt_fin_weight"    # point float, on fins: the grazing chord's sh
 COMB = "pelt_comb"                # corner colour on the surface: hair direction in UV space, RG = 0.5 + 0.5 * (du, dv)
 COLOR = "pelt_color"              # point colour on the coat: the surface's colour under it (Colour Source), root colour of the fur
 SURFACE_COLOR = "pelt_surface_color"  # point colour on the surface: Pelt's reading of the Colour Source image at each skin point
+VARIANT = "pelt_variant"          # point vector on the coat: the surface maps' values under it (x: the first map, y: the second)
+SURFACE_MAPS = ("pelt_surface_map_1", "pelt_surface_map_2")   # point floats on the surface: Pelt's reading of a Surface Map image
 DENSITY_GROUP = "Pelt Density"        # vertex group on the surface: the density mask Paint Density and Fur from Curves make
 LENGTH_GROUP = "Pelt Length"          # vertex group on the surface: the length map Paint Length and Fur from Curves make
 GROOM_COLOR = "pelt_groom_color"      # point colour on the surface: Fur from Curves' reading of the groom's colour

@@ -188,6 +188,10 @@ GEOMETRY_SETTINGS = [
             SHOT, {COAT: "Length Map", MOTION: "Length Map"}),
     Setting("color_map", "string", "Color Map", "", "The surface's colour attribute the coat carries as its root colour "
             "(set by Pelt from Colour Source when it could be read)", None, {COAT: "Color Map"}, hidden=True),
+    Setting("variant_map", "string", "Variant Map", "", "The surface's vertex group or attribute the first Surface Map reads "
+            "(set by Pelt when the textures are baked)", None, {COAT: "Variant Map"}, hidden=True),
+    Setting("variant_map_2", "string", "Variant Map 2", "", "The surface's vertex group or attribute the second Surface Map reads "
+            "(set by Pelt when the textures are baked)", None, {COAT: "Variant Map 2"}, hidden=True),
     Setting("uv_map", "string", "UV Map", "UVMap", "The surface's UV map the tiles follow (the active one when the coat was made)",
             UV, {COAT: "UV Map"}),
     Setting("uv_scale", "float", "UV Scale", 4.0, "Tiles per UV unit (set by Pelt from the UV map and the tile size)",

@@ -16,6 +16,8 @@ from ..shaders import materials as M
 from .arrays import attribute, triangulated
 from .coat.owners import CURVES, QUIET, drop_orphans, owned
 from .coat.params import params_of
+from .coat import variants as VR
+from ..furgen import variants as V
 from .geometry.inputs import measuring
 
 DEFAULT_CURVE_LIMIT = 2_000_000
@@ -55,7 +57,8 @@ def _measured_skin(fur, at_rest):
         return {"pos": pos, "tri_loops": tris, "corner_vert": corner_vert,
                 "uv": attribute(me, A.UV, 2), "lift": attribute(me, A.LIFT, 3),
                 "normal": attribute(me, A.BASE_NORMAL, 3), "density": attribute(me, A.DENSITY),
-                "color": attribute(me, A.COLOR, 4) if A.COLOR in me.attributes else None}
+                "color": attribute(me, A.COLOR, 4) if A.COLOR in me.attributes else None,
+                "variant": attribute(me, A.VARIANT, 3)[:, :2] if A.VARIANT in me.attributes else None}
 
 
 def plan(fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None):
@@ -75,7 +78,13 @@ def plan(fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None):
         raise ValueError(f"'{fur.name}' has no strands to convert (density {params.density:g} hairs per unit area, "
                          f"or no surface with UVs of any area)")
     seed = s.seed if seed is None else int(seed)
-    strands = furgen.place_strands(params, rng=seed)
+    # Surface Maps: the strand set of every baked variant (the same roots and unmapped draws), each root
+    # blending them by its own maps' values as the shells above it do
+    variant_plan = VR.stored_plan(s)
+    sets = [V.variant_params(params, VR.axes(params), variant_plan, k) for k in range(variant_plan.count)] if V.mapped(params) else [params]
+    shear = V.common_shear(sets, seed)
+    variants = [furgen.place_strands(one, rng=seed, shear=shear) for one in sets]
+    strands = variants[0]
     strand, tri, bary, tile = C.place_roots(tri_uv, strands.root / params.tile_size)
     verts = skin["corner_vert"][skin["tri_loops"][tri]]                       # (M, 3) skin points
     mix = lambda field: np.einsum("mk,mkd->md", bary, field[verts])          # noqa: E731
@@ -84,14 +93,21 @@ def plan(fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None):
     strand, tri, bary, tile, verts = strand[keep], tri[keep], bary[keep], tile[keep], verts[keep]
     tri_pos = skin["pos"][skin["corner_vert"][skin["tri_loops"]]]
     jac = C.triangle_jacobians(tri_pos, tri_uv)[tri]
-    sub = strands.take(strand)
     t = np.linspace(0.0, 1.0, segments + 1)
-    centre = sub.center(t)
+    if len(variants) > 1 and skin["variant"] is not None:
+        weights = VR.variant_weights(s, mix(skin["variant"]))   # (M, K)
+    else:
+        weights = np.ones((len(strand), 1))
+    subs = [v.take(strand) for v in variants[:weights.shape[1]]]
+    blend = lambda arrays: sum(w.reshape(-1, *([1] * (a.ndim - 1))) * a for w, a in zip(weights.T, arrays))   # noqa: E731
+    sub = subs[0]
+    centre = blend([one.center(t) for one in subs])
     world = C.curve_points(centre, sub.root, jac, params.tile_size, params.max_height, mix(skin["pos"]), mix(skin["lift"]))
-    return {"points": world, "radius": sub.thickness(t) / 2.0, "height": centre[..., 2] / params.max_height,
-            "normal": mix(skin["normal"]), "brightness": 1.0 - params.color_variation * sub.shade,
+    shade = blend([one.shade for one in subs])
+    return {"points": world, "radius": blend([one.thickness(t) for one in subs]) / 2.0, "height": centre[..., 2] / params.max_height,
+            "normal": mix(skin["normal"]), "brightness": 1.0 - params.color_variation * shade,
             "tile_uv": np.einsum("mk,mkd->md", bary, tri_uv[tri]), "strand": strand, "tile": tile,
-            "length": sub.length, "estimate": estimate,
+            "length": blend([one.length for one in subs]), "estimate": estimate, "weights": weights,
             "color": mix(skin["color"]) if skin["color"] is not None else None}   # the surface's colour at each root
 
 

@@ -18,6 +18,7 @@ from ..furgen import export as X
 from .. import attributes as A
 from . import images as B
 from .arrays import attribute, pixels
+from .coat import textures as T, variants as VR
 
 EXPORT_ROLE = "Export"
 HAIR_TANGENT = "_HAIR_TANGENT"   # point vector: the mean hair direction, for an engine's sheen, in glTF's axes (+Y up)
@@ -143,23 +144,48 @@ def make_export_ready(fur, mesh, slices, separate_fins=False) -> dict:
     look = dict(root=(1.0, 1.0, 1.0) if painted else tuple(s.root_color), tip=tuple(s.tip_tint) if painted else tuple(s.tip_color),
                 self_shadow=float(s.self_shadow))
     sheen = float(s.sheen_strength) * X.sheen_average(pixels(s.lut), _tilt(tangent, normal)) if s.lut is not None else 0.0
-    colour = pixels(s.color_image)
-    groups = [pixels(r.image) for r in s.shell_images]
+    # Surface Map variants: a glTF material cannot blend them, so each face takes its dominant one (the
+    # variant of most weight over its corners) and every (shell, variant) drawn gets its own material
+    count = VR.stored_plan(s).count
+    dominant = np.zeros(len(kind), np.int64)
+    if count > 1 and A.VARIANT in mesh.attributes:
+        weights = VR.variant_weights(s, attribute(mesh, A.VARIANT, 3)[:, :2])
+        dominant = np.add.reduceat(weights[loops], start, axis=0).argmax(axis=1)
+    sets = [{"shells": [r.image for r in s.shell_images], "fin": s.fin_image, "color": s.color_image}]
+    sets += [T.variant_textures(fur, k) for k in range(1, count)]
+    slot = slot * count + dominant[keep]
+    used = np.unique(slot)
     images, materials = [], []
     fin_image = fin_material = None
-    for j, k in enumerate(drawn):
+    fin_slot = len(drawn)
+    for wanted in used:
+        j, v = divmod(int(wanted), count)
+        textures = sets[v]
+        suffix = "" if count == 1 else f" Variant {v}"
+        if j == fin_slot:
+            rgba = X.fin_texture(pixels(textures["fin"]), s.fin_brightness, sheen=sheen, **look)
+            fin_image = _image(f"Pelt {fur.name} Export Fin{suffix}", rgba)
+            fin_material = _material(f"Pelt {fur.name} Export Fin{suffix}", fin_image, painted)
+            _extras(fin_material, fur, None, sheen)
+            images.append(fin_image)
+            materials.append(fin_material)
+            continue
+        k = drawn[j]
         f = first[per_slot[j]]
-        rgba = X.shell_texture(groups[k // A.SLICES_PER_IMAGE][..., k % A.SLICES_PER_IMAGE], colour[..., 3], colour[..., 0],
+        colour = pixels(textures["color"])
+        group = pixels(textures["shells"][k // A.SLICES_PER_IMAGE])
+        rgba = X.shell_texture(group[..., k % A.SLICES_PER_IMAGE], colour[..., 3], colour[..., 0],
                                weight=float(weight[f]), fill=float(fill[f]), height=float(height[f]), slices=slices,
                                sheen=sheen, **look)
-        images.append(_image(f"Pelt {fur.name} Export Shell {j}", rgba))
-        materials.append(_material(f"Pelt {fur.name} Export Shell {j}", images[-1], painted))
+        images.append(_image(f"Pelt {fur.name} Export Shell {j}{suffix}", rgba))
+        materials.append(_material(f"Pelt {fur.name} Export Shell {j}{suffix}", images[-1], painted))
         _extras(materials[-1], fur, float(height[f]), sheen)
-    if (kind == A.KIND_FIN).any():
-        rgba = X.fin_texture(pixels(s.fin_image), s.fin_brightness, sheen=sheen, **look)
-        fin_image = _image(f"Pelt {fur.name} Export Fin", rgba)
-        fin_material = _material(f"Pelt {fur.name} Export Fin", fin_image, painted)
-        _extras(fin_material, fur, None, sheen)
+    slot = np.searchsorted(used, slot)   # material slots in the order made
+    is_fin = used // count == fin_slot
+    fin_materials = [m for m, fin in zip(materials, is_fin) if fin]
+    shell_materials = [m for m, fin in zip(materials, is_fin) if not fin]
+    shell_images = [im for im, fin in zip(images, is_fin) if not fin]
+    fin_images = [im for im, fin in zip(images, is_fin) if fin]
     fin_weight = attribute(mesh, A.FIN_WEIGHT) if A.FIN_WEIGHT in mesh.attributes else None
     slot_of = np.full(len(kind), -1)
     slot_of[keep] = slot
@@ -169,17 +195,17 @@ def make_export_ready(fur, mesh, slices, separate_fins=False) -> dict:
         new = _compact(mesh, start, total, loops, shells, slot_of[shells], tangent, normal, f"{fur.name} Export", colours=colours)
         fins = keep & (kind == A.KIND_FIN)
         if fins.any():
-            fin_mesh = _compact(mesh, start, total, loops, fins, np.zeros(int(fins.sum()), np.int64), tangent, normal,
+            fin_mesh = _compact(mesh, start, total, loops, fins, slot_of[fins] - len(shell_materials), tangent, normal,
                                 f"{fur.name} Fins Export", fin_weight, colours)
-            fin_mesh.materials.append(fin_material)
+            for m in fin_materials:
+                fin_mesh.materials.append(m)
     else:
         new = _compact(mesh, start, total, loops, keep, slot, tangent, normal, f"{fur.name} Export", fin_weight, colours)
-    for m in materials + ([fin_material] if fin_material and not separate_fins else []):
+    for m in (shell_materials if separate_fins else materials):
         new.materials.append(m)
-    every = images + ([fin_image] if fin_image else [])
-    return {"mesh": new, "fin_mesh": fin_mesh, "shell_images": images, "shell_materials": materials, "fin_image": fin_image,
-            "fin_material": fin_material, "textures": len(every),
-            "texture_bytes": sum(B.image_bytes(im) for im in every), "draw_calls": len(new.materials)}
+    return {"mesh": new, "fin_mesh": fin_mesh, "shell_images": shell_images, "shell_materials": shell_materials,
+            "fin_image": fin_image, "fin_material": fin_material, "fin_materials": fin_materials, "fin_images": fin_images, "variants": count, "textures": len(images),
+            "texture_bytes": sum(B.image_bytes(im) for im in images), "draw_calls": len(new.materials)}
 
 
 def _compact(mesh, start, total, loops, keep, slot, tangent, normal, name, fin_weight=None, colours=None):

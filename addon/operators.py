@@ -363,6 +363,12 @@ class PELT_OT_paint_density(_PaintWeights, bpy.types.Operator):
     group_name = A.DENSITY_GROUP
 
 
+def _dominant(stats) -> str:
+    """What an export-ready bake says of Surface Map variants, which glTF's materials cannot blend."""
+    count = stats.get("variants", 1)
+    return f"; each face takes the dominant of its {count} Surface Map variants (glTF cannot blend them)" if count > 1 else ""
+
+
 class PELT_OT_bake_to_mesh(_OnCoat, bpy.types.Operator):
     """Turn the active coat into a plain mesh, keeping UVs, attributes and materials (or, For Export,
     materials that glTF carries)"""
@@ -385,7 +391,7 @@ class PELT_OT_bake_to_mesh(_OnCoat, bpy.types.Operator):
         text = f"Pelt: baked {len(mesh.vertices):,} vertices"
         if stats:
             text += (f"; {stats['textures']} textures ({stats['texture_bytes'] / 2**20:.1f} MiB before mip maps), "
-                     f"{stats['draw_calls']} draw calls")
+                     f"{stats['draw_calls']} draw calls{_dominant(stats)}")
         self.report({"INFO"}, text)
         return {"FINISHED"}
 
@@ -470,7 +476,7 @@ class PELT_OT_export_gltf(_OnCoat, bpy.types.Operator, ExportHelper):
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         self.report({"INFO"}, f"Pelt: wrote {stats['glb']} ({stats['textures']} textures, "
-                              f"{stats['texture_bytes'] / 2**20:.1f} MiB, {stats['draw_calls']} draw calls)")
+                              f"{stats['texture_bytes'] / 2**20:.1f} MiB, {stats['draw_calls']} draw calls{_dominant(stats)})")
         return {"FINISHED"}
 
 

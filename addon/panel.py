@@ -6,6 +6,7 @@ import bpy
 from .. import furgen
 from . import presets as P
 from . import strand_props as SP
+from .coat import variants as VR
 from .coat.owners import active_coat
 from .strands import NAMES
 
@@ -129,9 +130,11 @@ def _draw_strands(layout, coat):
     for key in ("density", "resolution", "slices", "seed", "texture_lod", "color_variation"):
         col.prop(s, key)
     col.label(text=f"Textures: {s.texture_bytes / 2**20:.1f} MiB")
+    if s.variant_levels:   # Surface Maps: the strand sets baked
+        col.label(text=f"Surface Map variants: {VR.stored_plan(s).count}", icon="MOD_VERTEX_WEIGHT")
     for name in NAMES:
         box = layout.box()
-        SP.draw(box, getattr(s, name), name)
+        SP.draw(box, getattr(s, name), name, s.surface)
 
 
 def _draw_look(layout, coat):

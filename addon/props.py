@@ -106,6 +106,9 @@ class PELT_PG_fur(bpy.types.PropertyGroup):
     shell_images: CollectionProperty(type=PELT_PG_image_ref, options={"HIDDEN"})
     fin_image: PointerProperty(type=bpy.types.Image, options={"HIDDEN"})
     color_image: PointerProperty(type=bpy.types.Image, options={"HIDDEN"})
+    # Surface Map variants past the first: per variant its shell images, then its colour and fin images
+    variant_images: CollectionProperty(type=PELT_PG_image_ref, options={"HIDDEN"})
+    variant_levels: StringProperty(options={"HIDDEN"}, description="The map levels the variants were baked at (JSON, one list per map)")
     lut: PointerProperty(type=bpy.types.Image, options={"HIDDEN"})
     lights: PointerProperty(type=bpy.types.NodeTree, options={"HIDDEN"})
     shell_materials: CollectionProperty(type=PELT_PG_material_ref, options={"HIDDEN"})

@@ -3,7 +3,7 @@ furgen's SPECS (name, unit, range, help), each fixed, drawn from a distribution,
 (the conversion to and from FurGen: addon/strands.py)."""
 
 import bpy
-from bpy.props import EnumProperty, FloatProperty, PointerProperty
+from bpy.props import EnumProperty, FloatProperty, PointerProperty, StringProperty
 
 from ..furgen.params import SPECS
 from . import changes
@@ -15,6 +15,12 @@ MODES = [
     ("RANDOM", "Random", "Each strand draws its own value from a distribution", 1),
     ("TEXTURE", "Texture (Tile)", "Each strand reads an image at its root in tile space: the pattern repeats with "
                                   "every tile (vary the coat over the surface with the length map, density mask and comb)", 2),
+    ("SURFACE", "Surface Map", "Each skin point reads a vertex group or a greyscale image in the surface's UV map: the coat "
+                               "bakes a few strand sets at the map's levels and blends them over the body", 3),
+]
+MAP_SOURCES = [
+    ("VERTEX_GROUP", "Vertex Group", "A vertex group (or float attribute) of the surface: weight 0 maps to Low, 1 to High", 0),
+    ("IMAGE", "Image", "A greyscale image read through the coat's UV map: black maps to Low, white to High (its luminance)", 1),
 ]
 DISTRIBUTIONS = [
     ("UNIFORM", "Uniform", "Evenly between Min and Max", 0),
@@ -58,8 +64,14 @@ def _group(name, spec):
                                      description="The distribution each strand draws from"),
         "image": PointerProperty(name="Image", type=bpy.types.Image, update=update,
                                  description="Image read in tile space: black maps to Low, white to High (its luminance)"),
-        "map_low": value("Low", "Value where the image is black", lo if lo > -1e5 else 0.0, **span),
-        "map_high": value("High", "Value where the image is white", default, **span),
+        "map_low": value("Low", "Value where the map is 0 (black)", lo if lo > -1e5 else 0.0, **span),
+        "map_high": value("High", "Value where the map is 1 (white)", default, **span),
+        "map_source": EnumProperty(name="Map", items=MAP_SOURCES, default="VERTEX_GROUP", update=update,
+                                   description="What the Surface Map reads"),
+        "vertex_group": StringProperty(name="Vertex Group", default="", update=update,
+                                       description="The surface's vertex group (or point float attribute) read at each skin point"),
+        "surface_map": PointerProperty(name="Map Image", type=bpy.types.Image, update=update,
+                                       description="Greyscale image read through the coat's UV map at each skin point"),
     }
     return type(f"PELT_PG_strand_{name}", (bpy.types.PropertyGroup,), {"__annotations__": annotations})
 
@@ -73,10 +85,23 @@ def annotations():
             for name in NAMES}
 
 
-def draw(layout, group, name):
-    """One parameter's mode and only the fields that mode needs."""
+def draw(layout, group, name, surface=None):
+    """One parameter's mode and only the fields that mode needs (``surface``: the coat's, whose vertex
+    groups a Surface Map picks from)."""
     col = layout.column(align=True)
     col.prop(group, "mode", text=name.replace("_", " ").title())
+    if group.mode == "SURFACE":
+        col.prop(group, "map_source", text="")
+        if group.map_source == "VERTEX_GROUP" and surface is not None:
+            col.prop_search(group, "vertex_group", surface, "vertex_groups", text="")
+        elif group.map_source == "VERTEX_GROUP":
+            col.prop(group, "vertex_group", text="")
+        else:
+            col.template_ID(group, "surface_map", open="image.open")
+        row = col.row(align=True)
+        row.prop(group, "map_low")
+        row.prop(group, "map_high")
+        return
     if group.mode == "FIXED":
         col.prop(group, "value")
     elif group.mode == "RANDOM":

@@ -56,11 +56,27 @@ def image_map(image, name) -> np.ndarray:
     return np.clip(lum, 0.0, 1.0).astype(np.float64)
 
 
+GROUP_SOURCE, IMAGE_SOURCE = "group:", "image:"   # a Surface Map's source, as FurGen and presets hold it (a name, never pixels)
+
+
+def map_source(group) -> str:
+    """A Surface Map's source: ``group:<vertex group>`` or ``image:<image name>`` ("" if none is picked)."""
+    if group.map_source == "IMAGE":
+        return IMAGE_SOURCE + group.surface_map.name if group.surface_map is not None else ""
+    return GROUP_SOURCE + group.vertex_group if group.vertex_group else ""
+
+
 def to_param(group, name) -> Param:
     spec = SPECS[name]
     f = lambda v: _to_furgen(spec, v)   # noqa: E731
     if group.mode == "FIXED":
         return Param.fixed(f(group.value))
+    if group.mode == "SURFACE":
+        source = map_source(group)
+        if not source:
+            what = "a Map Image" if group.map_source == "IMAGE" else "a vertex group"
+            raise ValueError(f"{name}: Surface Map needs {what}")
+        return Param.surface(f(group.map_low), f(group.map_high), source)
     if group.mode == "TEXTURE":
         return Param.texture(image_map(group.image, name), f(group.map_low), f(group.map_high))
     if group.distribution == "UNIFORM":
@@ -93,6 +109,13 @@ def write_param(group, name, param, label: str):
     b = lambda v: to_blender(spec, v)   # noqa: E731
     if param.kind == "fixed":
         group.mode, group.value = "FIXED", b(param.a)
+    elif param.kind == "surface":
+        group.mode, group.map_low, group.map_high = "SURFACE", b(param.a), b(param.b)
+        if param.source.startswith(IMAGE_SOURCE):
+            # a preset names its image: the file's own image of that name, if there is one
+            group.map_source, group.surface_map = "IMAGE", bpy.data.images.get(param.source[len(IMAGE_SOURCE):])
+        else:
+            group.map_source, group.vertex_group = "VERTEX_GROUP", param.source.removeprefix(GROUP_SOURCE)
     elif param.kind == "texture":
         group.mode, group.map_low, group.map_high = "TEXTURE", b(param.a), b(param.b)
         group.image = _map_image(f"Pelt {label} {name.replace('_', ' ').title()} Map", param.map, name, group.image)
@@ -135,6 +158,8 @@ def map_images(settings):
 
 def key(param) -> dict:
     """What a Param contributes to the texture key: its numbers, and a map by the digest of its bytes."""
+    if param.kind == "surface":
+        return {"kind": "surface", "a": param.a, "b": param.b, "source": param.source}
     if param.kind != "texture":
         return {"kind": param.kind, "a": param.a, "b": param.b}
     return {"kind": "texture", "a": param.a, "b": param.b, "map": hashlib.sha1(np.ascontiguousarray(param.map).tobytes()).hexdigest(),

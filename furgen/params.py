@@ -69,8 +69,9 @@ class Param:
     a: float = 0.0
     b: float = 0.0
     map: np.ndarray | None = field(default=None, repr=False)
+    source: str = ""   # surface: the map's name (a vertex group or an image), which FurGen cannot read itself
 
-    KINDS = ("fixed", "uniform", "normal", "lognormal", "texture")
+    KINDS = ("fixed", "uniform", "normal", "lognormal", "texture", "surface")
 
     @classmethod
     def fixed(cls, value):
@@ -93,6 +94,13 @@ class Param:
         """Map ``image`` (2-D, values in [0, 1]) onto [low, high], sampled at each root with wrapping bilinear filtering."""
         return cls("texture", float(low), float(high), np.asarray(image, dtype=np.float64))
 
+    @classmethod
+    def surface(cls, low, high, source=""):
+        """Read over the body from a surface map named ``source`` (a map value m in [0, 1] gives
+        low + (high - low) m). One strand set cannot hold it: :mod:`furgen.variants` bakes a few
+        strand sets at levels of the map, each with this parameter fixed."""
+        return cls("surface", float(low), float(high), source=str(source))
+
     def validate(self, name: str, spec: ParamSpec) -> None:
         if self.kind not in self.KINDS:
             raise ValueError(f"{name}: unknown parameter kind {self.kind!r}; allowed {', '.join(self.KINDS)}")
@@ -101,6 +109,10 @@ class Param:
                 raise ValueError(f"{name}: {self.kind} argument {label}={v!r} must be finite")
         if self.kind == "fixed" and not spec.low <= self.a <= spec.high:
             raise _range_error(name, self.a, spec)
+        if self.kind == "surface":
+            for v in (self.a, self.b):
+                if not spec.low <= v <= spec.high:
+                    raise _range_error(name, v, spec, " (Surface Map Low and High)")
         if self.kind == "uniform" and not (spec.low <= self.a <= self.b <= spec.high):
             raise _range_error(name, (self.a, self.b), spec, " with low <= high")
         if self.kind in ("normal", "lognormal") and self.b < 0:
@@ -123,6 +135,9 @@ class Param:
     def sample(self, spec: ParamSpec, uv: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Values for strands rooted at ``uv`` (n, 2) in tile units [0, 1)."""
         n = len(uv)
+        if self.kind == "surface":
+            raise ValueError(f"{spec.name} is read from the surface map {self.source!r}: a strand set holds one value; "
+                             f"bake its variants (furgen.variants.variant_params)")
         if self.kind == "fixed":
             values = np.full(n, self.a)
         elif self.kind == "uniform":
@@ -141,6 +156,8 @@ class Param:
         d = {"kind": self.kind, "a": self.a, "b": self.b}
         if self.kind == "texture":
             d["map"] = self.map.tolist()
+        if self.kind == "surface":
+            d["source"] = self.source   # the map's name, never its values
         return d
 
     @classmethod
@@ -148,14 +165,14 @@ class Param:
         if isinstance(value, dict):
             m = value.get("map")
             return cls(value["kind"], float(value["a"]), float(value["b"]),
-                       None if m is None else np.asarray(m, dtype=np.float64))
+                       None if m is None else np.asarray(m, dtype=np.float64), str(value.get("source", "")))
         return cls.fixed(value)
 
     def mean_hint(self, spec: ParamSpec) -> float:
         """A representative value (for memory estimates and shader defaults)."""
         if self.kind in ("fixed", "normal"):
             v = self.a
-        elif self.kind == "uniform":
+        elif self.kind in ("uniform", "surface"):
             v = 0.5 * (self.a + self.b)
         elif self.kind == "lognormal":
             v = self.a * math.exp(0.5 * self.b * self.b)
@@ -182,7 +199,7 @@ class Param:
             return NotImplemented
         same_map = (self.map is None and other.map is None) or (
             self.map is not None and other.map is not None and np.array_equal(self.map, other.map))
-        return (self.kind, self.a, self.b) == (other.kind, other.a, other.b) and same_map
+        return (self.kind, self.a, self.b, self.source) == (other.kind, other.a, other.b, other.source) and same_map
 
     __hash__ = None
 

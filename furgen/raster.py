@@ -344,7 +344,7 @@ def _center_x(s: Strands, who, t):
             + s.curl_radius[who] * (np.cos(angle) - np.cos(s.curl_phase[who])))
 
 
-def generate(params: FurParams, rng=None) -> FurTextures:
+def generate(params: FurParams, rng=None, shear=None) -> FurTextures:
     """Generate shell slices, fin strip, colour map and lighting lookup for ``params``.
 
     Parameters
@@ -357,18 +357,21 @@ def generate(params: FurParams, rng=None) -> FurTextures:
     ------
     ValueError
         If the output would exceed ``params.memory_limit`` (checked before anything is allocated).
+
+    ``shear`` (2,), optional: the lean taken out of the textures (default: the strands' own mean lean;
+    see :func:`furgen.place_strands`).
     """
-    return run_steps(generate_steps(params, rng))
+    return run_steps(generate_steps(params, rng, shear))
 
 
-def generate_steps(params: FurParams, rng=None):
+def generate_steps(params: FurParams, rng=None, shear=None):
     """:func:`generate` in steps, for callers that must not block for long (the add-on's live rebake):
     a generator yielding the fraction done after placing the strands, after each chunk of slices and
     after the fin, and returning the FurTextures (the very same arrays as :func:`generate`'s)."""
     from .lut import anisotropic_lut
 
     _check_memory(params)
-    strands = yield from scaled(place_strands_steps(params, rng), 0.0, 0.1)
+    strands = yield from scaled(place_strands_steps(params, rng, shear), 0.0, 0.1)
     shells, color = yield from scaled(_shell_steps(strands, params), 0.1, 0.85)
     fin = _rasterise_fin(strands, params)
     yield 0.95

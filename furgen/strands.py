@@ -221,7 +221,7 @@ def blue_noise_steps(count: int, seed: np.random.SeedSequence):
     return np.concatenate([pts, extra])
 
 
-def place_strands(params: FurParams, rng=None) -> Strands:
+def place_strands(params: FurParams, rng=None, shear=None) -> Strands:
     """Place ``params.strand_count`` strands in one tile and draw their per-strand parameters.
 
     Parameters
@@ -229,11 +229,14 @@ def place_strands(params: FurParams, rng=None) -> Strands:
     params : FurParams
     rng : int, numpy.random.Generator, numpy.random.SeedSequence or None
         The same seed gives the same strands, bit for bit.
+    shear : (2,) array or None
+        The lean taken out of the centre lines (default: the strands' own :func:`mean_lean`); strand
+        sets that one coat shears alike (its variants) take out the same.
     """
-    return run_steps(place_strands_steps(params, rng))
+    return run_steps(place_strands_steps(params, rng, shear))
 
 
-def place_strands_steps(params: FurParams, rng=None):
+def place_strands_steps(params: FurParams, rng=None, shear=None):
     """:func:`place_strands` in steps (yields the fraction done, returns the Strands)."""
     seeds = dict(zip(_STREAMS, resolve_rng(rng).spawn(len(_STREAMS))))
     n = params.strand_count
@@ -255,5 +258,5 @@ def place_strands_steps(params: FurParams, rng=None):
         curl_turns=draw("curl_turns"),
         curl_phase=np.random.default_rng(seeds["curl_phase"]).uniform(0, 2 * np.pi, n),
         shade=draw("shade"),
-        shear=mean_lean(length, tilt, azimuth),
+        shear=mean_lean(length, tilt, azimuth) if shear is None else np.asarray(shear, dtype=np.float64).reshape(2),
     )

@@ -327,28 +327,69 @@ def _common(t: Tree, lights, tangent=None, fixed=None):
     return shade, uv, height
 
 
+def _variant_weights(t, levels):
+    """Each Surface Map variant's weight at the shading point: the maps' values (pelt_variant, x and y)
+    placed among their baked ``levels`` (one list per map) and blended bilinearly (tent weights that sum
+    to 1; furgen.variants.blend_weights computes the same)."""
+    values = t.node("ShaderNodeSeparateXYZ")
+    t.link(t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=A.VARIANT).outputs["Vector"], values.inputs[0])
+    per_axis = []
+    for axis, lv in enumerate(levels):
+        index = None
+        for low, high in zip(lv[:-1], lv[1:]):   # one clamped ramp per gap between levels
+            ramp = t.node("ShaderNodeMapRange", clamp=True)
+            t.link(values.outputs[axis], ramp.inputs["Value"])
+            ramp.inputs["From Min"].default_value, ramp.inputs["From Max"].default_value = float(low), float(high)
+            index = ramp.outputs["Result"] if index is None else t.math("ADD", index, ramp.outputs["Result"])
+        hats = [t.math("MAXIMUM", t.math("SUBTRACT", 1.0, t.math("ABSOLUTE", t.math("SUBTRACT", index, float(i)))), 0.0)
+                for i in range(len(lv))]
+        per_axis.append(hats)
+    if len(per_axis) == 1:
+        return per_axis[0]
+    return [t.math("MULTIPLY", a, b) for a in per_axis[0] for b in per_axis[1]]
+
+
+def _blend(t, weights, values):
+    """Sum of ``values`` weighted by ``weights`` (the one value itself when there is no other)."""
+    if len(values) == 1:
+        return values[0]
+    out = None
+    for w, v in zip(weights, values):
+        part = t.math("MULTIPLY", w, v)
+        out = part if out is None else t.math("ADD", out, part)
+    return out
+
+
 @rebuilds
-def shell_material(name, image, group_index, slices, color_image, lights, existing=None):
+def shell_material(name, image, group_index, slices, color_image, lights, existing=None, variants=(), levels=()):
     """Shells whose slice lies in ``image`` (four slices, one per channel). A shell at relative height h
     shows slice round(h * slices) - 1 (shells sit at slice heights), and stands for ``pelt_weight``
-    slices (0 for a faded-out shell)."""
+    slices (0 for a faded-out shell). ``variants``: the Surface Map variants' (shell image, colour
+    image) past the first, blended by ``levels`` (see :func:`_variant_weights`)."""
     mat = _material(name, existing)
     t = Tree(mat.node_tree)
     shade, uv, height = _common(t, lights)
-    tex = t.node("ShaderNodeTexImage", image=image, interpolation="Linear", extension="REPEAT")
-    t.link(uv, tex.inputs["Vector"])
-    rgb = t.node("ShaderNodeSeparateColor")
-    t.link(tex.outputs["Color"], rgb.inputs[0])
     slice_index = t.math("SUBTRACT", t.math("ROUND", t.math("MULTIPLY", height, float(slices))), 1.0)
     channel = t.math("SUBTRACT", slice_index, float(group_index * A.SLICES_PER_IMAGE))
-    coverage = None
-    for c, socket in enumerate((rgb.outputs[0], rgb.outputs[1], rgb.outputs[2], tex.outputs["Alpha"])):
-        pick = t.math("SUBTRACT", 1.0, t.math("MINIMUM", t.math("ABSOLUTE", t.math("SUBTRACT", channel, float(c))), 1.0))
-        part = t.math("MULTIPLY", pick, socket)
-        coverage = part if coverage is None else t.math("ADD", coverage, part)
-    col = t.node("ShaderNodeTexImage", image=color_image, interpolation="Linear", extension="REPEAT")
-    t.link(uv, col.inputs["Vector"])
-    t.link(_red(t, col), shade.inputs["Brightness"])
+    picks = [t.math("SUBTRACT", 1.0, t.math("MINIMUM", t.math("ABSOLUTE", t.math("SUBTRACT", channel, float(c))), 1.0)) for c in range(4)]
+    coverages, unions, brightness = [], [], []
+    for shells_image, colour_image in ((image, color_image), *variants):
+        tex = t.node("ShaderNodeTexImage", image=shells_image, interpolation="Linear", extension="REPEAT")
+        t.link(uv, tex.inputs["Vector"])
+        rgb = t.node("ShaderNodeSeparateColor")
+        t.link(tex.outputs["Color"], rgb.inputs[0])
+        coverage = None
+        for pick, socket in zip(picks, (rgb.outputs[0], rgb.outputs[1], rgb.outputs[2], tex.outputs["Alpha"])):
+            part = t.math("MULTIPLY", pick, socket)
+            coverage = part if coverage is None else t.math("ADD", coverage, part)
+        col = t.node("ShaderNodeTexImage", image=colour_image, interpolation="Linear", extension="REPEAT")
+        t.link(uv, col.inputs["Vector"])
+        coverages.append(coverage)
+        unions.append(col.outputs["Alpha"])
+        brightness.append(_red(t, col))
+    weights = _variant_weights(t, levels) if variants else [1.0]
+    coverage = _blend(t, weights, coverages)
+    t.link(_blend(t, weights, brightness), shade.inputs["Brightness"])
     # A shell standing for w slices (fewer shells than slices) stands in for the others with their
     # share of the coat's whole transmittance T = 1 - union (the colour map's alpha): (1 - a) T^fill,
     # fill being their part of the coat's mean optical depth (furgen.shells). The drawn shells
@@ -356,7 +397,7 @@ def shell_material(name, image, group_index, slices, color_image, lights, existi
     # (1 - (1 - a)^w) instead counted the same hairs w times: Cycles, which samples every texel, lost
     # 20-40 % of the bear's coverage at 8 and 4 of 32 shells. A shell coming in ramps up from 0.
     weight = t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=A.WEIGHT).outputs["Fac"]
-    union = col.outputs["Alpha"]
+    union = _blend(t, weights, unions)
     own = t.math("POWER", t.math("MAXIMUM", t.math("SUBTRACT", 1.0, coverage), 1e-4), t.math("MINIMUM", weight, 1.0))
     share = t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=A.FILL).outputs["Fac"]
     rest = t.math("POWER", t.math("MAXIMUM", t.math("SUBTRACT", 1.0, union), 1e-4), share)
@@ -377,17 +418,23 @@ def _red(t, tex_node):
 
 
 @rebuilds
-def fin_material(name, fin_image, color_brightness, lights, existing=None):
+def fin_material(name, fin_image, color_brightness, lights, existing=None, variants=(), levels=()):
+    """Fins: ``fin_image``'s strands seen from the side (``variants``: the Surface Map variants' fin images
+    past the first, blended by ``levels`` as the shells blend theirs)."""
     mat = _material(name, existing)
     t = Tree(mat.node_tree)
     shade, uv, _height = _common(t, lights)
-    tex = t.node("ShaderNodeTexImage", image=fin_image, interpolation="Linear", extension="REPEAT")
-    t.link(uv, tex.inputs["Vector"])
+    alphas = []
+    for image in (fin_image, *variants):
+        tex = t.node("ShaderNodeTexImage", image=image, interpolation="Linear", extension="REPEAT")
+        t.link(uv, tex.inputs["Vector"])
+        alphas.append(tex.outputs["Alpha"])
+    alpha = _blend(t, _variant_weights(t, levels) if variants else [1.0], alphas)
     # The texture holds one optical depth of strands; a fin stands for the chord a grazing line of
     # sight crosses there, pelt_fin_weight of the coat's mean (1 where it is missing)
     weight = t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=A.FIN_WEIGHT).outputs["Fac"]
     weight = t.math("ADD", weight, t.math("LESS_THAN", weight, 1e-6))
-    clear = t.math("MAXIMUM", t.math("SUBTRACT", 1.0, tex.outputs["Alpha"]), 1e-4)
+    clear = t.math("MAXIMUM", t.math("SUBTRACT", 1.0, alpha), 1e-4)
     t.link(t.math("SUBTRACT", 1.0, t.math("POWER", clear, weight), clamp=True), shade.inputs["Coverage"])
     set_fin_brightness(mat, color_brightness)
     shade.inputs["Is Fin"].default_value = 1.0

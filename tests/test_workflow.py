@@ -630,6 +630,14 @@ def test_the_panel_shows_every_setting_and_only_the_fields_a_mode_needs(blender)
     only = []
     panel._draw_strands(_Layout(only), fur)
     assert not {"median", "sigma", "minimum", "maximum", "mean", "deviation", "image"} & set(only)
+    # Surface Map: the map's source and its picker (the surface's vertex groups, or an image), Low and High
+    group = fur.pelt.thickness_base
+    group.mode = "SURFACE"
+    for source, picker in (("VERTEX_GROUP", "vertex_group"), ("IMAGE", "surface_map")):
+        group.map_source = source
+        only = []
+        panel._draw_strands(_Layout(only), fur)
+        assert {"map_source", picker, "map_low", "map_high"} <= set(only) and "image" not in only, (source, only)
     fur.pelt.stable_mode = "OFF"                                  # no shot to measure: no shot controls
     assert "shot_start" not in _drawn(panel, fur)
     for cls in ("PELT_PT_fur", "PELT_PT_coat", "PELT_PT_strands", "PELT_PT_look", "PELT_PT_motion", "PELT_PT_view3d_fur",

@@ -57,14 +57,16 @@ def bake_to_mesh(context, fur, export_ready=False, separate_fins=False):
     before = owned(fur)
     s = fur.pelt
     if export_ready:   # the baked object now holds exactly what it draws, and the lookup texture
+        # (a Surface Map coat's fins have one material per variant: all but the last held as the shells' are)
         s.shell_images.clear()
-        for im in stats["shell_images"]:
+        for im in stats["shell_images"] + stats["fin_images"][:-1]:
             s.shell_images.add().image = im
         s.shell_materials.clear()
-        for m in stats["shell_materials"]:
+        for m in stats["shell_materials"] + stats["fin_materials"][:-1]:
             s.shell_materials.add().material = m
         s.fin_image, s.fin_material = stats["fin_image"], stats["fin_material"]
         s.color_image = None
+        s.variant_images.clear()
         s.lights = None
     s.wrapper = None
     s.is_fur = False
@@ -119,7 +121,7 @@ def export_gltf(context, fur, filepath, include_surface=True, fins=False) -> dic
     try:
         mesh, stats = bake_to_mesh(context, copy, export_ready=True, separate_fins=True)
         fin_mesh = stats.pop("fin_mesh")
-        for mat in stats["shell_materials"] + ([stats["fin_material"]] if stats["fin_material"] else []):
+        for mat in stats["shell_materials"] + stats["fin_materials"]:
             if fur.pelt.lut is not None:
                 mat["pelt_lut"] = lut_name   # the sheen's lookup texture, beside the .glb
         for o in selected:
@@ -133,9 +135,9 @@ def export_gltf(context, fur, filepath, include_surface=True, fins=False) -> dic
             fin_obj.parent = copy   # identity parent inverse: the fins sit in the coat's own space
             fin_obj.select_set(True)
             stats["draw_calls"] += 1
-        else:   # the fin texture is not written either
-            stats["textures"] -= stats["fin_image"] is not None
-            stats["texture_bytes"] -= B.image_bytes(stats["fin_image"]) if stats["fin_image"] is not None else 0
+        else:   # the fin textures are not written either
+            stats["textures"] -= len(stats["fin_images"])
+            stats["texture_bytes"] -= sum(B.image_bytes(im) for im in stats["fin_images"])
         if include_surface and fur.pelt.surface is not None:
             fur.pelt.surface.select_set(True)
         context.view_layer.objects.active = copy
@@ -164,7 +166,7 @@ def export_gltf(context, fur, filepath, include_surface=True, fins=False) -> dic
         for o in bpy.context.view_layer.objects:
             o.select_set(o in chosen)
         context.view_layer.objects.active = active
-    stats = {k: v for k, v in stats.items() if k in ("textures", "texture_bytes", "draw_calls")}
+    stats = {k: v for k, v in stats.items() if k in ("textures", "texture_bytes", "draw_calls", "variants")}
     return dict(stats, glb=path + ".glb", lut=lut_path if fur.pelt.lut is not None else None, fins=fin_obj is not None)
 
 

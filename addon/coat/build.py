@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from ... import furgen
 from ...shaders import materials as M
-from . import shot, sync, textures as T
+from . import shot, sync, textures as T, variants as VR
 from .owners import drop_orphans, owned, textures_of, uid
 from .params import check_texture_memory, look_of, params_of, texture_key
 
@@ -18,14 +18,17 @@ def build_steps(context, fur, force=False):
     s = fur.pelt
     params = params_of(s)   # ValueError names a bad setting: nothing has changed yet
     check_texture_memory(params)
+    variant_plan, axes, reads = VR.plan(fur, params)   # Surface Maps: PeltError if one cannot be read
+    check_texture_memory(params, sets=variant_plan.count)
     if force:
         s.texture_key = s.lut_key = s.material_key = ""
     yield 0.05
     before = owned(fur)
     tex = None
-    key = texture_key(fur, params)
+    VR.apply(fur, variant_plan, reads)
+    key = texture_key(fur, params, variant_plan)
     if not T.textures_current(fur, key):
-        tex = yield from T.texture_steps(fur, params, key)
+        tex = yield from T.texture_steps(fur, params, key, variant_plan, axes)
         yield 0.8
     T.build_lut(fur, context.scene)
     yield 0.85

@@ -16,7 +16,7 @@ from ... import furgen
 from ...shaders import materials as M
 from ..geometry.core import find_core
 from .. import strands as SP
-from . import colour, sync
+from . import colour, sync, variants
 from .build import build as build_coat
 from .owners import (PeltError, all_coats, check_surface, coat_of, drop_orphans, fur_name, owned, quiet, rename_for,
                      sharers)
@@ -150,6 +150,7 @@ def remove(fur):
         bpy.data.meshes.remove(mesh)
     drop_orphans(items)
     colour.drop(surface)   # the image's reading on the surface, unless another coat reads it
+    variants.drop(surface)   # and the Surface Map images' readings
     for heir in others:   # what passed on takes the name of a coat that holds it
         rename_for(heir, [x for x in owned(heir) if x in items and x.name.startswith(f"Pelt {name} ")
                           or x in items and x.name in (f"Pelt {name}", f"Pelt Lights {name}")])

@@ -68,7 +68,8 @@ def holders():
 
 def textures_of(fur):
     s = fur.pelt
-    return [r.image for r in s.shell_images if r.image] + [im for im in (s.fin_image, s.color_image) if im]
+    return ([r.image for r in s.shell_images if r.image] + [im for im in (s.fin_image, s.color_image) if im]
+            + [r.image for r in s.variant_images if r.image])
 
 
 def materials_of(fur):

@@ -13,6 +13,7 @@ import json
 import numpy as np
 
 from ... import furgen
+from ...furgen import variants as V
 from ... import settings as S
 from .. import strands as SP
 from .owners import PeltError
@@ -39,12 +40,14 @@ def look_of(settings) -> dict:
     return {row.key: row.input_value(settings) for row in S.LOOK_SETTINGS}
 
 
-def check_texture_memory(params, what="these textures"):
-    """Refuse, before anything is made, textures over the memory limit (PeltError with the estimate)."""
-    need = furgen.estimate_bytes(params)
+def check_texture_memory(params, what="these textures", sets=1):
+    """Refuse, before anything is made, textures over the memory limit (PeltError with the estimate);
+    ``sets``: the Surface Map variants, each a strand set's textures."""
+    need = furgen.estimate_bytes(params) * sets
     if need > params.memory_limit:
+        sets_text = f", or the Surface Maps' levels ({sets} strand sets)" if sets > 1 else ""
         raise PeltError(f"{what} need about {need / 2**20:.0f} MiB, over the "
-                        f"{params.memory_limit / 2**20:.0f} MiB limit; lower the resolution, slices or density")
+                        f"{params.memory_limit / 2**20:.0f} MiB limit; lower the resolution, slices or density{sets_text}")
 
 
 def estimate(surface, shells: int, fins: bool) -> int:
@@ -78,13 +81,18 @@ def digest(data) -> str:
     return hashlib.sha1(json.dumps(data, sort_keys=True, default=list).encode()).hexdigest()
 
 
-def texture_key(fur, params=None) -> str:
-    """What the texture images depend on. A texture map counts by the digest of its pixels."""
+def texture_key(fur, params=None, variant_plan=None) -> str:
+    """What the texture images depend on. A texture map counts by the digest of its pixels; Surface Maps
+    by the levels their variants are baked at (``variant_plan``; default: the coat's stored one)."""
     params = params or params_of(fur.pelt)
     p = {name: (SP.key(getattr(params, name)) if spec.per_strand else getattr(params, name))
          for name, spec in furgen.SPECS.items()
          if name not in ("root_color", "tip_color", "shininess", "lut_size", "memory_limit")}
-    return digest({"params": p, "seed": fur.pelt.seed, "lod": fur.pelt.texture_lod})
+    data = {"params": p, "seed": fur.pelt.seed, "lod": fur.pelt.texture_lod}
+    if V.mapped(params):
+        from .variants import stored_plan
+        data["variants"] = (variant_plan or stored_plan(fur.pelt)).to_json()
+    return digest(data)
 
 
 def lut_key(fur) -> str:

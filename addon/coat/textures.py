@@ -16,6 +16,8 @@ from ..images import ROLE
 from . import sync
 from .owners import WORK, datablock_name, drop_orphans, holders, label, materials_of, owned, shared, textures_of, uid
 from .params import baked_slices, depths, digest, lut_key, params_of
+from .variants import stored_plan
+from ...furgen import variants as V
 
 PIXELS = {}   # image session id -> the texture or lookup key its pixels were baked for: undo restores
               # settings, never pixels, so this lives outside the file (see build.restore_pixels)
@@ -23,41 +25,70 @@ PIXELS = {}   # image session id -> the texture or lookup key its pixels were ba
 
 def textures_current(fur, key) -> bool:
     s = fur.pelt
-    return s.texture_key == key and s.color_image is not None and s.fin_image is not None and len(s.shell_images) > 0
+    return (s.texture_key == key and s.color_image is not None and s.fin_image is not None and len(s.shell_images) > 0
+            and len(s.variant_images) == (stored_plan(s).count - 1) * (len(s.shell_images) + 2))
 
 
-def texture_steps(fur, params, key):
-    """Generate the coat's textures in FurGen's steps, then write them into its images. Returns the
-    FurGen textures, or None when a donor's were taken."""
+def variant_textures(fur, k):
+    """Variant ``k``'s images (k >= 1: the Surface Map variants past the first): {"shells", "fin", "color"}."""
+    s = fur.pelt
+    per = len(s.shell_images) + 2
+    block = [r.image for r in s.variant_images][(k - 1) * per:k * per]
+    return {"shells": block[:-2], "fin": block[-2], "color": block[-1]}
+
+
+def texture_steps(fur, params, key, variant_plan=None, axes=None):
+    """Generate the coat's textures in FurGen's steps, then write them into its images: one strand set,
+    or one per Surface Map variant (furgen.variants), all from the same seed. Returns the first
+    variant's FurGen textures, or None when a donor's were taken."""
     s = fur.pelt
     donor = next((o for o in holders() if o != fur and o.pelt.texture_key == key and o.pelt.color_image), None)
     if donor is not None:
         _copy_textures(fur, donor)
         return None
-    tex = yield from furgen.scaled(furgen.generate_steps(params, rng=s.seed), 0.05, 0.7)
+    variant_plan = variant_plan or V.VariantPlan()
+    count = variant_plan.count
+    sets = [V.variant_params(params, axes or {}, variant_plan, k) for k in range(count)] if V.mapped(params) else [params]
+    shear = V.common_shear(sets, s.seed)
     mine = textures_of(fur)
-    existing = None if any(shared(fur, im) for im in mine) else {
-        "shells": [r.image for r in s.shell_images], "fin": s.fin_image, "color": s.color_image}
-    baked = yield from furgen.scaled(B.bake_texture_steps(label(fur), tex, lod=s.texture_lod, existing=existing), 0.7, 0.8)
+    keep = not any(shared(fur, im) for im in mine)
+    baked, first = [], None
+    for k, one in enumerate(sets):
+        span = 0.05 + 0.75 * k / count, 0.05 + 0.75 * (k + 1) / count
+        tex = yield from furgen.scaled(furgen.generate_steps(one, rng=s.seed, shear=shear), span[0], span[0] + 0.87 * (span[1] - span[0]))
+        first = tex if first is None else first
+        existing = None
+        if keep and k == 0:
+            existing = {"shells": [r.image for r in s.shell_images], "fin": s.fin_image, "color": s.color_image}
+        elif keep and len(s.variant_images) >= k * (len(s.shell_images) + 2):
+            existing = variant_textures(fur, k)
+        name = label(fur) if k == 0 else f"{label(fur)} Variant {k}"
+        baked.append((yield from furgen.scaled(B.bake_texture_steps(name, tex, lod=s.texture_lod, existing=existing),
+                                               span[0] + 0.87 * (span[1] - span[0]), span[1])))
     _set_textures(fur, baked)
-    s.fin_brightness = baked["mean_brightness"]
-    s.slice_depths = json.dumps([round(float(x), 6) for x in baked["depths"]])
-    s.lean = float(np.linalg.norm(tex.lean))
+    s.fin_brightness = float(np.mean([b["mean_brightness"] for b in baked]))
+    # one shell set draws every variant: each slice stands for the variants' mean optical depth
+    s.slice_depths = json.dumps([round(float(x), 6) for x in np.mean([b["depths"] for b in baked], axis=0)])
+    s.lean = float(np.linalg.norm(first.lean))
     s.texture_key = key
-    s.baked_slices = baked["slices"]
+    s.baked_slices = baked[0]["slices"]
     for im in textures_of(fur):
         PIXELS[uid(im)] = key
     WORK["textures"] += 1
-    return tex
+    return first
 
 
 def _set_textures(fur, baked):
     s = fur.pelt
     s.shell_images.clear()
-    for im in baked["shells"]:
+    for im in baked[0]["shells"]:
         s.shell_images.add().image = im
-    s.fin_image = baked["fin"]
-    s.color_image = baked["color"]
+    s.fin_image = baked[0]["fin"]
+    s.color_image = baked[0]["color"]
+    s.variant_images.clear()
+    for more in baked[1:]:
+        for im in (*more["shells"], more["fin"], more["color"]):
+            s.variant_images.add().image = im
 
 
 def _copy_textures(fur, donor):
@@ -65,6 +96,9 @@ def _copy_textures(fur, donor):
     s.shell_images.clear()
     for r in d.shell_images:
         s.shell_images.add().image = r.image
+    s.variant_images.clear()
+    for r in d.variant_images:
+        s.variant_images.add().image = r.image
     s.fin_image, s.color_image = d.fin_image, d.color_image
     s.fin_brightness, s.lean, s.texture_key, s.baked_slices = d.fin_brightness, d.lean, d.texture_key, d.baked_slices
     s.slice_depths = d.slice_depths
@@ -144,8 +178,9 @@ def material_key(fur) -> str:
     the slices, then (after a colon) what a rebake with another seed changes and is set in place: the
     slices' depths in the wrapper and the fins' brightness."""
     s = fur.pelt
-    items = [r.image for r in s.shell_images] + [s.fin_image, s.color_image, s.lights]
-    built = digest({"ids": [None if x is None else uid(x) for x in items], "slices": baked_slices(fur)})
+    items = [r.image for r in s.shell_images] + [s.fin_image, s.color_image, s.lights] + [r.image for r in s.variant_images]
+    built = digest({"ids": [None if x is None else uid(x) for x in items], "slices": baked_slices(fur),
+                    **({"levels": s.variant_levels} if s.variant_levels else {})})
     return f"{built}:{digest([s.slice_depths, round(s.fin_brightness, 6)])}"
 
 
@@ -191,13 +226,17 @@ def material_steps(fur):
     reuse = {m.get(ROLE): m for m in own}
     name = label(fur)
     shell_mats = []
+    others = [variant_textures(fur, k) for k in range(1, stored_plan(s).count)]
+    levels = stored_plan(s).to_json()
     for i, im in enumerate(shells):
         role = f"Shells {i}"
-        m = M.shell_material(datablock_name(name, role), im, i, slices, s.color_image, s.lights, existing=reuse.get(role))
+        m = M.shell_material(datablock_name(name, role), im, i, slices, s.color_image, s.lights, existing=reuse.get(role),
+                             variants=[(v["shells"][i], v["color"]) for v in others], levels=levels)
         m[ROLE] = role
         shell_mats.append(m)
         yield (i + 1) / (len(shells) + 2)
-    fin_mat = M.fin_material(datablock_name(name, "Fin"), s.fin_image, s.fin_brightness, s.lights, existing=reuse.get("Fin"))
+    fin_mat = M.fin_material(datablock_name(name, "Fin"), s.fin_image, s.fin_brightness, s.lights, existing=reuse.get("Fin"),
+                             variants=[v["fin"] for v in others], levels=levels)
     fin_mat[ROLE] = "Fin"
     yield (len(shells) + 1) / (len(shells) + 2)
     wrapper = s.wrapper if (s.wrapper is not None and not shared(fur, s.wrapper)) else None

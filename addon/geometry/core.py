@@ -12,7 +12,7 @@ from . import cache, inputs as GI
 from .nodes import delete, named, on_domain, remove, sample, store, switch, xy
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 22  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 23  # bump when the tree changes: files made by older versions get rebuilt
 CORE_TAG = "pelt_core_version"   # the ID property that marks the core group (its name is for people)
 
 CORE_OUTPUTS = [("Skin", "OUTPUT", "NodeSocketGeometry", {}), ("Fins", "OUTPUT", "NodeSocketGeometry", {}),
@@ -228,6 +228,16 @@ def _build_core(t: Tree):
     no_colour.inputs[9].default_value = ""
     coloured = store(t, geo, A.COLOR, named(t, I["Color Map"], "FLOAT_COLOR").outputs["Attribute"], "FLOAT_COLOR", "POINT")
     geo = switch(t, "GEOMETRY", no_colour.outputs[0], coloured, geo)
+    # the Surface Maps' values (a vertex group or attribute each) under every shell and fin: the
+    # materials blend the strand variants baked at the maps' levels. Nothing stored without a map
+    no_map = t.node("FunctionNodeCompare", data_type="STRING", operation="EQUAL")
+    t.set(no_map.inputs[8], I["Variant Map"])
+    no_map.inputs[9].default_value = ""
+    values = t.node("ShaderNodeCombineXYZ")
+    t.link(t.math("MAXIMUM", named(t, I["Variant Map"]).outputs["Attribute"], 0.0), values.inputs["X"])
+    t.link(t.math("MAXIMUM", named(t, I["Variant Map 2"]).outputs["Attribute"], 0.0), values.inputs["Y"])
+    varied = store(t, geo, A.VARIANT, values.outputs[0], "FLOAT_VECTOR", "POINT")
+    geo = switch(t, "GEOMETRY", no_map.outputs[0], varied, geo)
     # texture coordinates in tiles; without the named UV map, a planar projection of the positions
     uv = named(t, I["UV Map"], "FLOAT_VECTOR")
     pos = t.node("GeometryNodeInputPosition").outputs[0]
@@ -245,7 +255,7 @@ def _build_core(t: Tree):
     # by it times its relative height
     geo = store(t, geo, A.LIFT, t.vmath("SCALE", lean, scale=t.math("MULTIPLY", I["Height"], length)), "FLOAT_VECTOR", "POINT")
     geo = store(t, geo, A.KIND, A.KIND_SHELL, "INT", "FACE")
-    skin = remove(t, geo, (I["UV Map"], I["Comb Map"], I["Color Map"], "pelt_lean"))   # pelt_uv carries the UVs, scaled; pelt_color the colour
+    skin = remove(t, geo, (I["UV Map"], I["Comb Map"], I["Color Map"], I["Variant Map"], I["Variant Map 2"], "pelt_lean"))   # pelt_uv carries the UVs, scaled; pelt_color the colour
     # (a coat without fins skips the edge pass: the switch evaluates only the branch it picks)
     weight = switch(t, "FLOAT", I["Fins"], 1.0, _chord_weight(t, skin, normal, I["Height"]))
     skin = store(t, skin, A.FIN_WEIGHT, weight, "FLOAT", "POINT")
