@@ -46,7 +46,12 @@ def read(path, settings):
     except (OSError, UnicodeDecodeError) as e:
         raise ValueError(f"cannot read preset '{path}': {e}") from None
     name, params, _description, look = furgen.read_preset(text)
+    colour = look.pop("colour", None)
+    if colour is not None:
+        look["colour"] = _read_colour(name, colour, settings)
     for key, value in look.items():
+        if key == "colour":
+            continue
         if key not in LOOK:
             raise ValueError(f"preset '{name}': unknown look setting '{key}'; allowed {', '.join(LOOK)}")
         prop = settings.bl_rna.properties[key]
@@ -55,11 +60,41 @@ def read(path, settings):
     return name, params, look
 
 
+COLOUR = {"source": "color_source", "image": "surface_image", "attribute": "color_attribute", "tip_tint": "tip_tint"}
+
+
+def _read_colour(name, colour, settings) -> dict:
+    """A preset's colour entry as coat settings ({setting: value}), checked: a known Colour Source, names
+    as strings, a Tip Tint of three numbers in [0, 1]. The image is the file's image of that name (None
+    if it has none: Colour Source then says so)."""
+    unknown = set(colour) - set(COLOUR)
+    if unknown:
+        raise ValueError(f"preset '{name}': unknown colour entries {sorted(unknown)}; allowed {', '.join(COLOUR)}")
+    out = {}
+    for key, value in colour.items():
+        setting = COLOUR[key]
+        if key == "source":
+            items = [i.identifier for i in settings.bl_rna.properties[setting].enum_items]
+            if value not in items:
+                raise ValueError(f"preset '{name}': colour source {value!r}; allowed {', '.join(items)}")
+        elif key == "tip_tint":
+            if isinstance(value, str) or not all(0.0 <= c <= 1.0 for c in value):
+                raise ValueError(f"preset '{name}': tip_tint={value!r} must be three numbers in [0, 1]")
+            value = tuple(float(c) for c in value)
+        elif not isinstance(value, str):
+            raise ValueError(f"preset '{name}': colour {key} must be a name")
+        out[setting] = bpy.data.images.get(value) if key == "image" else value
+    return out
+
+
 def write(label, fur):
-    """Save ``fur``'s strands and look as a user preset named ``label``; returns its path."""
+    """Save ``fur``'s strands, look and colour source as a user preset named ``label``; returns its path
+    (the surface's image and attribute by name, never their pixels)."""
     s = fur.pelt
     params = params_of(s)
     look = {key: round(float(getattr(s, key)), 6) for key in LOOK}
+    look["colour"] = {"source": s.color_source, "image": s.surface_image.name if s.surface_image else "",
+                      "attribute": s.color_attribute, "tip_tint": [round(float(c), 6) for c in s.tip_tint]}
     path = os.path.join(folder(create=True), file_name(label))
     text = furgen.preset_text(label, params, f"Saved from '{fur.name}'", look)
     with open(path, "w", encoding="utf-8") as f:

@@ -38,12 +38,20 @@ def read_preset(text: str) -> tuple[str, FurParams, str, dict]:
     (name, entry), = data.items()
     if not isinstance(entry, dict) or not isinstance(entry.get("params"), dict):
         raise ValueError(f"preset '{name}' has no \"params\" object")
-    unknown = set(entry) - {"description", "params", "look"}
+    unknown = set(entry) - {"description", "params", "look", "colour"}
     if unknown:
-        raise ValueError(f"preset '{name}' has unknown entries {sorted(unknown)}; allowed description, params, look")
+        raise ValueError(f"preset '{name}' has unknown entries {sorted(unknown)}; allowed description, params, look, colour")
     look = entry.get("look", {})
     if not isinstance(look, dict) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in look.values()):
         raise ValueError(f"preset '{name}': \"look\" must be an object of numbers")
+    # the colour's source (the add-on's Colour Source: names of the surface's image or attribute, never
+    # their pixels), handed on within the look under "colour" and checked by the add-on
+    colour = entry.get("colour")
+    if colour is not None:
+        if not isinstance(colour, dict) or not all(isinstance(v, str) or (isinstance(v, list) and len(v) == 3 and all(
+                isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)) for v in colour.values()):
+            raise ValueError(f"preset '{name}': \"colour\" must be an object of names and three-number colours")
+        look = dict(look, colour=dict(colour))
     try:
         params = FurParams.from_json(entry["params"])
     except (KeyError, TypeError, ValueError) as e:
@@ -54,6 +62,10 @@ def read_preset(text: str) -> tuple[str, FurParams, str, dict]:
 def preset_text(name: str, params: FurParams, description: str = "", look: dict | None = None) -> str:
     """``params`` as a preset file :func:`read_preset` reads back."""
     entry = {"description": description, "params": params.to_json()}
+    look = dict(look or {})
+    colour = look.pop("colour", None)
     if look:
         entry["look"] = look
+    if colour:
+        entry["colour"] = colour
     return json.dumps({name: entry}, indent=2)

@@ -317,3 +317,36 @@ def test_the_gltf_carries_the_surface_colour_as_vertex_colours(blender, tmp_path
     im.pixels.foreach_get(px)
     back = px.reshape(SIZE, SIZE, 4)
     assert per_square_correlation(back, squares, (back[..., 3] > 0.5) & on & interior(squares)) >= 0.9
+
+
+def test_a_preset_keeps_the_colour_source_by_name_and_a_new_coat_reads_it(blender):
+    # a user preset holds the Colour Source, its image's name (never its pixels) and Tip Tint; applied
+    # to another coat of this file, that coat reads the same image
+    import json
+    import os
+    import bpy
+    _scene, _skin, fur, checker, _index = checker_coat(blender)
+    fur.pelt.tip_tint = (0.9, 0.8, 0.7)
+    path = blender.addon.presets.write("Checked", fur)
+    try:
+        saved = json.loads(open(path, encoding="utf-8").read())["Checked"]
+        assert saved["colour"] == {"source": "IMAGE", "image": checker.name, "attribute": "Col", "tip_tint": [0.9, 0.8, 0.7]}
+        other = skin_sphere(16, 8)
+        activate(other)
+        assert bpy.ops.pelt.add_fur(preset="bear", resolution=32) == {"FINISHED"}
+        coat = blender.addon.coat.owners.coat_of(other)
+        activate(coat)
+        assert bpy.ops.pelt.preset_apply(filepath=path) == {"FINISHED"}
+        s = coat.pelt
+        assert (s.color_source, s.surface_image, s.color_error) == ("IMAGE", checker, "")
+        assert tuple(round(c, 6) for c in s.tip_tint) == (0.9, 0.8, 0.7) and s.color_map != ""
+        assert blender.attributes.SURFACE_COLOR in other.data.attributes   # read at once, as picking it would
+        # a colour entry that names no Colour Source is refused whole
+        bad = dict(saved, colour=dict(saved["colour"], source="PAINT"))
+        with open(path, "w", encoding="utf-8") as f:
+            json.dump({"Checked": bad}, f)
+        with pytest.raises(RuntimeError, match="colour source 'PAINT'; allowed COAT, IMAGE, ATTRIBUTE"):
+            bpy.ops.pelt.preset_apply(filepath=path)
+        assert s.color_source == "IMAGE"
+    finally:
+        os.remove(path)

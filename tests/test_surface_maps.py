@@ -247,3 +247,15 @@ def test_a_mapped_tilts_variants_share_the_one_lean_the_coat_shears_its_shells_b
     own = [np.linalg.norm(blender.furgen.place_strands(v, rng=s.seed).shear) for v in sets]
     assert s.bake_error == "" and variant_plan.count == 2
     assert s.lean == pytest.approx(np.linalg.norm(V.common_shear(sets, s.seed)), rel=1e-5) and own[0] < s.lean < own[1]
+
+
+def test_a_rebake_rewrites_the_variants_images_in_place(blender):
+    import bpy
+    _scene, _skin, fur = halves(blender)
+    map_thickness(blender, fur)
+    images = [r.image for r in fur.pelt.variant_images]
+    before = texture_pixels(fur)
+    fur.pelt.seed = 7
+    blender.addon.live.flush()
+    assert [r.image for r in fur.pelt.variant_images] == images and not texture_pixels(fur).tobytes() == before.tobytes()
+    assert not [im.name for im in bpy.data.images if ".00" in im.name]

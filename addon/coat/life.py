@@ -124,13 +124,21 @@ def apply_preset(context, fur, params=None, look=None, label="", build=True):
     s = fur.pelt
     params = params or furgen.PRESETS[s.preset]
     check_texture_memory(params, f"the textures of preset '{label or s.preset}'")
+    look = dict(look or {})
+    colour_settings = look.pop("colour", {})
     with quiet(fur):
         take_preset(s, params, params, {})
-        for key, value in (look or {}).items():
+        for key, value in {**look, **colour_settings}.items():
             setattr(s, key, value)
         s.preset_name = label
         if s.surface is not None:
             s.uv_scale = uv_scale(s.surface, s.uv_map, s.tile_size)
+    if colour_settings:   # the colour read from its new source (a source that cannot be read says why)
+        try:
+            colour.apply(fur)
+        except ValueError as e:
+            with quiet(fur):
+                s.color_error = str(e)
     if build:
         build_coat(context, fur)
     else:

@@ -62,6 +62,9 @@ def texture_steps(fur, params, key, variant_plan=None, axes=None):
             existing = {"shells": [r.image for r in s.shell_images], "fin": s.fin_image, "color": s.color_image}
         elif keep and len(s.variant_images) >= k * (len(s.shell_images) + 2):
             existing = variant_textures(fur, k)
+            roles = [im.get(ROLE, "") for im in (*existing["shells"], existing["fin"], existing["color"])]
+            if roles != [f"Shells {g}" for g in range(len(existing["shells"]))] + ["Fin", "Color"]:
+                existing = None   # laid out for other slices: made anew (the old ones are dropped)
         name = label(fur) if k == 0 else f"{label(fur)} Variant {k}"
         baked.append((yield from furgen.scaled(B.bake_texture_steps(name, tex, lod=s.texture_lod, existing=existing),
                                                span[0] + 0.87 * (span[1] - span[0]), span[1])))
