@@ -12,7 +12,7 @@ from . import cache, inputs as GI
 from .nodes import delete, named, on_domain, remove, sample, store, switch, xy
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 23  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 24  # bump when the tree changes: files made by older versions get rebuilt
 CORE_TAG = "pelt_core_version"   # the ID property that marks the core group (its name is for people)
 
 CORE_OUTPUTS = [("Skin", "OUTPUT", "NodeSocketGeometry", {}), ("Fins", "OUTPUT", "NodeSocketGeometry", {}),
@@ -189,6 +189,14 @@ def _chord_weight(t, skin, normal, height):
     return t.math("DIVIDE", root, t.math("MAXIMUM", mean.outputs["Mean"], 1e-12))
 
 
+def _named_something(t, name_socket):
+    """1 where a name is given (a string input that is not empty), else 0: a single value, no field."""
+    empty = t.node("FunctionNodeCompare", data_type="STRING", operation="EQUAL")
+    t.set(empty.inputs[8], name_socket)   # the string sockets (A and B name several)
+    empty.inputs[9].default_value = ""
+    return t.math("SUBTRACT", 1.0, empty.outputs[0])
+
+
 def _build_core(t: Tree):
     gi = t.node("NodeGroupInput")
     go = t.node("NodeGroupOutput")
@@ -199,7 +207,8 @@ def _build_core(t: Tree):
     geo = surface.outputs["Geometry"]
     # which surface vertex each coat vertex grows from: the motion modifier's state is kept per surface
     # vertex (dropped at the outputs unless Motion is on, so a still coat carries nothing extra)
-    geo = store(t, geo, A.VERTEX, t.node("GeometryNodeInputIndex").outputs[0], "INT", "POINT")
+    # (a switch evaluates only the branch it picks: a coat without motion stores nothing)
+    geo = switch(t, "GEOMETRY", I["Motion"], geo, store(t, geo, A.VERTEX, t.node("GeometryNodeInputIndex").outputs[0], "INT", "POINT"))
 
     # Only faces carry fur: drop loose edges and loose vertices (and everything that is not a mesh).
     edge_faces = t.node("GeometryNodeInputMeshEdgeNeighbors").outputs["Face Count"]
@@ -215,8 +224,11 @@ def _build_core(t: Tree):
     density = map_or_one(I["Density Mask"])
     length = map_or_one(I["Length Map"])
     grows = t.math("MULTIPLY", density, length)
-    geo = delete(t, geo, t.math("LESS_THAN", on_domain(t, grows, "FACE"), 1e-6), "FACE", "ONLY_FACE")
-    geo = delete(t, geo, t.math("LESS_THAN", t.node("GeometryNodeInputMeshVertexNeighbors").outputs["Face Count"], 0.5), "POINT")
+    bare = delete(t, geo, t.math("LESS_THAN", on_domain(t, grows, "FACE"), 1e-6), "FACE", "ONLY_FACE")
+    bare = delete(t, bare, t.math("LESS_THAN", t.node("GeometryNodeInputMeshVertexNeighbors").outputs["Face Count"], 0.5), "POINT")
+    # without a mask or a map no face is bare, and nothing is counted to find out
+    mapped = t.math("MAXIMUM", _named_something(t, I["Density Mask"]), _named_something(t, I["Length Map"]))
+    geo = switch(t, "GEOMETRY", t.math("GREATER_THAN", mapped, 0.5), geo, bare)
 
     normal = t.vmath("NORMALIZE", t.node("GeometryNodeInputNormal").outputs["Normal"])
     geo = store(t, geo, A.BASE_NORMAL, normal, "FLOAT_VECTOR", "POINT")
