@@ -335,6 +335,9 @@ def _variant_weights(t, levels):
     t.link(t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=A.VARIANT).outputs["Vector"], values.inputs[0])
     per_axis = []
     for axis, lv in enumerate(levels):
+        if len(lv) == 1:   # a map of one value (beside one that varies): every point takes its one level
+            per_axis.append([1.0])
+            continue
         index = None
         for low, high in zip(lv[:-1], lv[1:]):   # one clamped ramp per gap between levels
             ramp = t.node("ShaderNodeMapRange", clamp=True)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import attributes as A
-from devtools.scenes import activate, front_stage, positions, render_image, skin_sphere
+from devtools.scenes import activate, evaluated, front_stage, positions, render_image, skin_sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
@@ -122,7 +122,8 @@ def test_a_constant_map_bakes_the_fixed_coats_bytes_and_no_more_texture_memory(b
         p.map_low, p.map_high, p.vertex_group = low, high, "Even"
         p.mode = "SURFACE"
     blender.addon.live.flush()
-    assert s.bake_error == "" and s.variant_levels == "" and len(s.variant_images) == 0
+    assert s.bake_error == "" and s.variant_levels == "" and len(s.variant_images) == 0 and s.variant_map == ""
+    assert A.VARIANT not in evaluated(fur).attributes   # nor any geometry: the coat carries no map
     assert texture_pixels(fur).tobytes() == fixed.tobytes()
     assert (s.texture_bytes, len(blender.addon.coat.owners.textures_of(fur))) == (fixed_bytes, fixed_count)
 
@@ -171,6 +172,11 @@ def test_an_image_map_reads_through_the_uv_map_and_its_reading_goes_with_the_coa
     straight = np.concatenate([pixels(r.image) for r in s.shell_images])
     curly = np.concatenate([pixels(r.image) for r in s.variant_images][-len(s.shell_images) - 2:-2])   # the top level's shells
     assert np.abs(curly - straight).sum() > 0.5 * straight.sum()   # the curliest strands lie elsewhere in the slices
+    # a map is data: an 8-bit colour image painted mid grey reads as the middle, not decoded from sRGB
+    grey = bpy.data.images.new("Grey", 4, 4)
+    grey.pixels.foreach_set(np.full(64, 0.5, np.float32))
+    values = blender.addon.coat.variants.map_values(fur, "image:Grey")
+    np.testing.assert_allclose(values, 0.5, atol=1.0 / 255)
     activate(fur)
     assert bpy.ops.pelt.remove_fur() == {"FINISHED"}
     assert A.SURFACE_MAPS[0] not in skin.data.attributes and not [i.name for i in bpy.data.images if i.name.startswith("Pelt ")]
@@ -218,8 +224,7 @@ def test_a_preset_keeps_the_maps_name_and_a_glb_takes_each_faces_dominant_varian
 
 
 def test_motion_and_stable_topology_keep_the_variants_blend(blender):
-    import bpy
-    from devtools.scenes import attribute, evaluated
+    from devtools.scenes import attribute
     scene, skin, fur = halves(blender)
     map_thickness(blender, fur)
     still = evaluated(fur)
@@ -259,3 +264,27 @@ def test_a_rebake_rewrites_the_variants_images_in_place(blender):
     blender.addon.live.flush()
     assert [r.image for r in fur.pelt.variant_images] == images and not texture_pixels(fur).tobytes() == before.tobytes()
     assert not [im.name for im in bpy.data.images if ".00" in im.name]
+
+
+@pytest.mark.render
+def test_two_maps_make_a_grid_and_a_map_of_one_value_beside_one_that_varies_blends_along_the_other(blender):
+    scene, skin, fur = halves(blender)
+    z = positions(skin.data)[:, 2]
+    skin.vertex_groups.new(name="Even").add([int(i) for i in range(len(z))], 0.5, "REPLACE")
+    up = skin.vertex_groups.new(name="Up")
+    up.add([int(i) for i in np.flatnonzero(z > 0)], 1.0, "REPLACE")
+    s = fur.pelt
+    map_thickness(blender, fur)                        # x > 0 thick
+    s.curl_turns.map_low, s.curl_turns.map_high, s.curl_turns.vertex_group = 0.0, 3.0, "Up"
+    s.curl_turns.mode = "SURFACE"
+    s.curl_radius.mode, s.curl_radius.value = "FIXED", 0.003
+    blender.addon.live.flush()
+    assert s.bake_error == "" and json.loads(s.variant_levels) == [[0.0, 1.0], [0.0, 1.0]]
+    assert len(s.variant_images) == 3 * (len(s.shell_images) + 2)
+    # the curl map replaced by one of one value: two variants along the thickness, the curl at its middle
+    s.curl_turns.vertex_group = "Even"
+    blender.addon.live.flush()
+    assert s.bake_error == "" and json.loads(s.variant_levels) == [[0.0, 1.0], [0.5]]
+    assert len(s.variant_images) == len(s.shell_images) + 2
+    profile = coverage_profile(scene, skin)   # the materials build and draw with an axis of one level
+    assert profile[38:50].mean() >= 1.5 * profile[14:26].mean()

@@ -129,8 +129,8 @@ def map_values(fur, source) -> np.ndarray:
         im = bpy.data.images[name]
         corner_vertex = np.empty(len(me.loops), np.int32)
         me.loops.foreach_get("vertex_index", corner_vertex)
-        encoded = not im.is_float and im.colorspace_settings.name == "sRGB"
-        rgba = furgen.image_at_points(pixels(im), corner_uv(me, fur.pelt.uv_map), corner_vertex, len(me.vertices), srgb=encoded)
+        # a map is data: its stored values as they are (mid grey is the middle), as Texture (Tile) reads them
+        rgba = furgen.image_at_points(pixels(im), corner_uv(me, fur.pelt.uv_map), corner_vertex, len(me.vertices))
         return np.clip(rgba[:, :3] @ _LUMA, 0.0, 1.0)
     if _point_float(me, name) and surface.vertex_groups.get(name) is None:
         values = np.empty(len(me.vertices), np.float32)
@@ -158,6 +158,7 @@ def apply(fur, variant_plan, reads):
     the coat's geometry inputs and the levels into its settings."""
     s = fur.pelt
     me = s.surface.data if s.surface is not None else None
+    reads = reads if variant_plan.count > 1 else []   # one strand set: the coat carries no map at all
     for name, values in reads:
         if values is not None:
             write_attribute(me, name, "FLOAT", "POINT", values)
