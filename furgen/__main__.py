@@ -11,7 +11,7 @@ import numpy as np
 
 from .mip import mip_chain
 from .params import SPECS, FurParams, Param
-from .presets import PRESET_DESCRIPTIONS, PRESETS
+from .presets import PRESET_DESCRIPTIONS, PRESETS, read_preset
 from .raster import generate
 
 
@@ -51,7 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
                "texture:FILE.npy:LO:HI (a 2-D array in [0, 1] mapped onto LO..HI). Values outside a "
                "parameter's range are clipped after drawing.")
     ap.add_argument("--preset", choices=sorted(PRESETS), help=f"start from a preset ({presets})")
-    ap.add_argument("--params", type=Path, help="start from a params.json written by an earlier run (reproduces it)")
+    ap.add_argument("--params", type=Path, help="start from a params.json written by an earlier run (reproduces it), "
+                                                "or from a preset file (the add-on's user presets, furgen/presets.json's format)")
     ap.add_argument("--seed", type=int, default=None, help="random seed (default 0, or the one in --params)")
     ap.add_argument("--out", type=Path, required=True, help="output folder")
     ap.add_argument("--no-mips", action="store_true", help="skip writing mip levels")
@@ -81,9 +82,17 @@ def main(argv=None) -> int:
     seed = 0
     base = FurParams()
     if args.params:
-        saved = json.loads(args.params.read_text(encoding="utf-8"))
-        base = FurParams.from_json(saved["params"])
-        seed = saved.get("seed", 0)
+        try:
+            text = args.params.read_text(encoding="utf-8")
+            saved = json.loads(text)
+            if isinstance(saved, dict) and "params" in saved:   # an earlier run's params.json
+                base = FurParams.from_json(saved["params"])
+                seed = saved.get("seed", 0)
+            else:                                               # a preset: {name: {"params", ...}}
+                base = read_preset(text)[1]
+        except (OSError, UnicodeDecodeError, ValueError, TypeError) as e:
+            print(f"furgen: error: --params {args.params}: {e}", file=sys.stderr)
+            return 2
     elif args.preset:
         base = PRESETS[args.preset]
     if args.seed is not None:

@@ -634,6 +634,10 @@ PROBES = [
           '    geo = switch(t, "GEOMETRY", t.math("GREATER_THAN", mapped, 0.5), geo, bare)',
           '    geo = switch(t, "GEOMETRY", t.math("GREATER_THAN", mapped, 0.5), geo, geo)',
           ("tests/test_geometry.py::test_zero_mask_makes_no_geometry",)),
+    Probe("FurGen's command line reads a preset file as a params.json", "furgen/__main__.py",
+          '            if isinstance(saved, dict) and "params" in saved:   # an earlier run\'s params.json',
+          '            if True:   # an earlier run\'s params.json',
+          ("tests/test_furgen.py::test_cli_starts_from_a_preset_file_and_refuses_a_file_it_cannot_read",)),
     # --- strands over the body (Surface Map variants) -----------------------------------------------
     Probe("the shells draw only the first Surface Map variant", "shaders/materials.py",
           "    weights = _variant_weights(t, levels) if variants else [1.0]\n",

@@ -435,6 +435,20 @@ def test_cli_reproduces_byte_identical_images(tmp_path):
             assert (a / name).read_bytes() == (b / name).read_bytes(), name
 
 
+def test_cli_starts_from_a_preset_file_and_refuses_a_file_it_cannot_read(tmp_path):
+    preset = tmp_path / "mine.json"
+    preset.write_text(furgen.preset_text("Mine", furgen.PRESETS["velvet"].replace(resolution=32, shells=2)), encoding="utf-8")
+    r = subprocess.run([sys.executable, "-m", "furgen", "--params", str(preset), "--out", str(tmp_path / "a"), "--no-mips"],
+                       cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0 and (tmp_path / "a" / "shell_001.png").exists(), r.stderr
+    for text, message in (("{not json", "Expecting property name"), ('{"A": {"params": {"shells": 0}}}', "shells=0")):
+        preset.write_text(text, encoding="utf-8")
+        r = subprocess.run([sys.executable, "-m", "furgen", "--params", str(preset), "--out", str(tmp_path / "b")],
+                           cwd=ROOT, capture_output=True, text=True)
+        assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
+        assert not (tmp_path / "b").exists()
+
+
 def test_cli_help_documents_every_parameter_and_rejects_bad_values(tmp_path):
     import os
     env = dict(os.environ, COLUMNS="1000")   # one line a parameter: argparse wraps at the terminal width
