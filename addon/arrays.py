@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)   # linear RGB -> luminance (Rec. 709), for greyscale maps
+
 
 def attribute(mesh, name, width=1) -> np.ndarray:
     """Attribute ``name`` of ``mesh``: (n,) for width 1, else (n, width); vectors and 2-D vectors alike,
@@ -53,3 +55,11 @@ def pixels(im) -> np.ndarray:
     a = np.empty(im.size[0] * im.size[1] * 4, np.float32)
     im.pixels.foreach_get(a)
     return a.reshape(im.size[1], im.size[0], 4)
+
+
+def loaded(im) -> bool:
+    """Whether image ``im`` has pixels, reloading it once from its file if it has none yet (a file's
+    image is read lazily); False when it cannot be (its file is missing)."""
+    if not im.has_data and tuple(im.size) == (0, 0):
+        im.reload()
+    return tuple(im.size) != (0, 0)

@@ -80,9 +80,7 @@ def plan(fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None):
     seed = s.seed if seed is None else int(seed)
     # Surface Maps: the strand set of every baked variant (the same roots and unmapped draws), each root
     # blending them by its own maps' values as the shells above it do
-    variant_plan = VR.stored_plan(s)
-    sets = [V.variant_params(params, VR.axes(params), variant_plan, k) for k in range(variant_plan.count)] if V.mapped(params) else [params]
-    shear = V.common_shear(sets, seed)
+    sets, shear = V.strand_sets(params, VR.axes(params), VR.stored_plan(s), seed)
     variants = [furgen.place_strands(one, rng=seed, shear=shear) for one in sets]
     strands = variants[0]
     strand, tri, bary, tile = C.place_roots(tri_uv, strands.root / params.tile_size)
@@ -107,7 +105,7 @@ def plan(fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None):
     return {"points": world, "radius": blend([one.thickness(t) for one in subs]) / 2.0, "height": centre[..., 2] / params.max_height,
             "normal": mix(skin["normal"]), "brightness": 1.0 - params.color_variation * shade,
             "tile_uv": np.einsum("mk,mkd->md", bary, tri_uv[tri]), "strand": strand, "tile": tile,
-            "length": blend([one.length for one in subs]), "estimate": estimate, "weights": weights,
+            "length": blend([one.length for one in subs]), "estimate": estimate,
             "color": mix(skin["color"]) if skin["color"] is not None else None}   # the surface's colour at each root
 
 

@@ -151,12 +151,10 @@ def make_export_ready(fur, mesh, slices, separate_fins=False) -> dict:
     if count > 1 and A.VARIANT in mesh.attributes:
         weights = VR.variant_weights(s, attribute(mesh, A.VARIANT, 3)[:, :2])
         dominant = np.add.reduceat(weights[loops], start, axis=0).argmax(axis=1)
-    sets = [{"shells": [r.image for r in s.shell_images], "fin": s.fin_image, "color": s.color_image}]
-    sets += [T.variant_textures(fur, k) for k in range(1, count)]
+    sets = [T.variant_textures(fur, k) for k in range(count)]
     slot = slot * count + dominant[keep]
     used = np.unique(slot)
     images, materials = [], []
-    fin_image = fin_material = None
     fin_slot = len(drawn)
     for wanted in used:
         j, v = divmod(int(wanted), count)
@@ -164,11 +162,9 @@ def make_export_ready(fur, mesh, slices, separate_fins=False) -> dict:
         suffix = "" if count == 1 else f" Variant {v}"
         if j == fin_slot:
             rgba = X.fin_texture(pixels(textures["fin"]), s.fin_brightness, sheen=sheen, **look)
-            fin_image = _image(f"Pelt {fur.name} Export Fin{suffix}", rgba)
-            fin_material = _material(f"Pelt {fur.name} Export Fin{suffix}", fin_image, painted)
-            _extras(fin_material, fur, None, sheen)
-            images.append(fin_image)
-            materials.append(fin_material)
+            images.append(_image(f"Pelt {fur.name} Export Fin{suffix}", rgba))
+            materials.append(_material(f"Pelt {fur.name} Export Fin{suffix}", images[-1], painted))
+            _extras(materials[-1], fur, None, sheen)
             continue
         k = drawn[j]
         f = first[per_slot[j]]
@@ -204,7 +200,8 @@ def make_export_ready(fur, mesh, slices, separate_fins=False) -> dict:
     for m in (shell_materials if separate_fins else materials):
         new.materials.append(m)
     return {"mesh": new, "fin_mesh": fin_mesh, "shell_images": shell_images, "shell_materials": shell_materials,
-            "fin_image": fin_image, "fin_material": fin_material, "fin_materials": fin_materials, "fin_images": fin_images, "variants": count, "textures": len(images),
+            "fin_image": fin_images[-1] if fin_images else None, "fin_material": fin_materials[-1] if fin_materials else None,
+            "fin_materials": fin_materials, "fin_images": fin_images, "variants": count, "textures": len(images),
             "texture_bytes": sum(B.image_bytes(im) for im in images), "draw_calls": len(new.materials)}
 
 

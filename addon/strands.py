@@ -13,12 +13,12 @@ import numpy as np
 import bpy
 
 from ..furgen.params import SPECS, Param
+from .arrays import LUMA
 from .images import ROLE
 
 NAMES = tuple(name for name, spec in SPECS.items() if spec.per_strand)
 MAX_MAP_SIDE = 4096
 MAP_ROLE = "Map "   # ROLE prefix of the images Pelt made for a preset's texture maps (the coat owns those)
-_LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
 
 
 def subtype(spec):
@@ -52,11 +52,18 @@ def image_map(image, name) -> np.ndarray:
     px = np.empty(width * height * channels, np.float32)
     image.pixels.foreach_get(px)
     px = px.reshape(height, width, channels)
-    lum = px[..., :3] @ _LUMA if channels >= 3 else px[..., 0]
+    lum = px[..., :3] @ LUMA if channels >= 3 else px[..., 0]
     return np.clip(lum, 0.0, 1.0).astype(np.float64)
 
 
 GROUP_SOURCE, IMAGE_SOURCE = "group:", "image:"   # a Surface Map's source, as FurGen and presets hold it (a name, never pixels)
+
+
+def parse_source(source: str) -> tuple:
+    """(``"image"`` or ``"group"``, the name) of a Surface Map's source."""
+    if source.startswith(IMAGE_SOURCE):
+        return "image", source[len(IMAGE_SOURCE):]
+    return "group", source.removeprefix(GROUP_SOURCE)
 
 
 def map_source(group) -> str:
@@ -111,11 +118,12 @@ def write_param(group, name, param, label: str):
         group.mode, group.value = "FIXED", b(param.a)
     elif param.kind == "surface":
         group.mode, group.map_low, group.map_high = "SURFACE", b(param.a), b(param.b)
-        if param.source.startswith(IMAGE_SOURCE):
+        kind, name = parse_source(param.source)
+        if kind == "image":
             # a preset names its image: the file's own image of that name, if there is one
-            group.map_source, group.surface_map = "IMAGE", bpy.data.images.get(param.source[len(IMAGE_SOURCE):])
+            group.map_source, group.surface_map = "IMAGE", bpy.data.images.get(name)
         else:
-            group.map_source, group.vertex_group = "VERTEX_GROUP", param.source.removeprefix(GROUP_SOURCE)
+            group.map_source, group.vertex_group = "VERTEX_GROUP", name
     elif param.kind == "texture":
         group.mode, group.map_low, group.map_high = "TEXTURE", b(param.a), b(param.b)
         group.image = _map_image(f"Pelt {label} {name.replace('_', ' ').title()} Map", param.map, name, group.image)

@@ -109,10 +109,6 @@ class Param:
                 raise ValueError(f"{name}: {self.kind} argument {label}={v!r} must be finite")
         if self.kind == "fixed" and not spec.low <= self.a <= spec.high:
             raise _range_error(name, self.a, spec)
-        if self.kind == "surface":
-            for v in (self.a, self.b):
-                if not spec.low <= v <= spec.high:
-                    raise _range_error(name, v, spec, " (Surface Map Low and High)")
         if self.kind == "uniform" and not (spec.low <= self.a <= self.b <= spec.high):
             raise _range_error(name, (self.a, self.b), spec, " with low <= high")
         if self.kind in ("normal", "lognormal") and self.b < 0:
@@ -128,9 +124,10 @@ class Param:
                 raise ValueError(f"{name}: texture map holds NaN or infinite values")
             if m.min() < 0 or m.max() > 1:
                 raise ValueError(f"{name}: texture map values must lie in [0, 1], got {m.min():g} to {m.max():g}")
+        if self.kind in ("texture", "surface"):   # Low and High, each within the parameter's range
             for v in (self.a, self.b):
                 if not spec.low <= v <= spec.high:
-                    raise _range_error(name, v, spec)
+                    raise _range_error(name, v, spec, " (Surface Map Low and High)" if self.kind == "surface" else "")
 
     def sample(self, spec: ParamSpec, uv: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Values for strands rooted at ``uv`` (n, 2) in tile units [0, 1)."""

@@ -27,7 +27,7 @@ import numpy as np
 from .params import SPECS, FurParams, Param
 
 __all__ = ["MOST_VARIANTS", "MOST_MAPS", "SMOOTH_LEVELS", "VariantPlan", "axis_levels", "plan", "fractional_index",
-           "blend_weights", "mapped", "variant_params", "common_shear"]
+           "blend_weights", "mapped", "variant_params", "strand_sets", "common_shear"]
 
 MOST_VARIANTS = 4    # strand sets a coat bakes at most (texture memory and shader taps grow with each)
 MOST_MAPS = 2        # distinct surface maps a coat reads at most (two levels each)
@@ -152,6 +152,15 @@ def variant_params(params: FurParams, axes: dict, variant_plan: VariantPlan, k: 
         value = p.a + (p.b - p.a) * levels[axes[name]]
         changes[name] = Param.fixed(min(max(_seven(value), spec.low), spec.high))
     return params.replace(**changes)
+
+
+def strand_sets(params: FurParams, axes: dict, variant_plan: VariantPlan, rng) -> tuple:
+    """The strand sets a coat bakes and the one lean they all take out: ([FurParams, one a variant], shear
+    or None). ``params`` itself when nothing is mapped."""
+    if not mapped(params):
+        return [params], None
+    sets = [variant_params(params, axes, variant_plan, k) for k in range(variant_plan.count)]
+    return sets, common_shear(sets, rng)
 
 
 def common_shear(variants, rng) -> np.ndarray | None:

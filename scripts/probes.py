@@ -657,7 +657,7 @@ PROBES = [
           "        dominant = np.zeros(len(kind), np.int64)",
           ("tests/test_surface_maps.py::test_a_preset_keeps_the_maps_name_and_a_glb_takes_each_faces_dominant_variant",)),
     Probe("a mapped tilt's variants each keep their own lean", "addon/coat/textures.py",
-          "    shear = V.common_shear(sets, s.seed)", "    shear = None",
+          "furgen.generate_steps(one, rng=s.seed, shear=shear)", "furgen.generate_steps(one, rng=s.seed, shear=None)",
           ("tests/test_surface_maps.py::test_a_mapped_tilts_variants_share_the_one_lean_the_coat_shears_its_shells_by",)),
     Probe("a user preset forgets the Colour Source", "addon/coat/life.py",
           "        for key, value in {**look, **colour_settings}.items():", "        for key, value in look.items():",

@@ -17,7 +17,6 @@ def build_steps(context, fur, force=False):
     returns the FurGen textures if it made any. ``force`` rebakes everything (Bake Textures)."""
     s = fur.pelt
     params = params_of(s)   # ValueError names a bad setting: nothing has changed yet
-    check_texture_memory(params)
     variant_plan, axes, reads = VR.plan(fur, params)   # Surface Maps: PeltError if one cannot be read
     check_texture_memory(params, sets=variant_plan.count)
     if force:

@@ -11,7 +11,7 @@ import numpy as np
 from ... import furgen
 from ... import attributes as A
 from ... import settings as S
-from ..arrays import corner_uv, pixels, write_attribute
+from ..arrays import corner_uv, loaded, pixels, write_attribute
 from .owners import PeltError, quiet
 
 
@@ -26,9 +26,7 @@ def check(fur):
         im = s.surface_image
         if im is None:
             raise PeltError("Colour Source is Image: pick a Colour Image")
-        if not im.has_data and tuple(im.size) == (0, 0):
-            im.reload()
-        if tuple(im.size) == (0, 0):
+        if not loaded(im):
             raise PeltError(f"Colour Image '{im.name}' is not loaded (is its file missing?)")
         if s.uv_map not in me.uv_layers:
             raise PeltError(f"'{surface.name}' has no UV map '{s.uv_map}' to read the Colour Image through")

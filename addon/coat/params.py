@@ -17,6 +17,7 @@ from ...furgen import variants as V
 from ... import settings as S
 from .. import strands as SP
 from .owners import PeltError
+from .variants import stored_plan
 
 
 def stored_params(settings) -> furgen.FurParams:
@@ -90,7 +91,6 @@ def texture_key(fur, params=None, variant_plan=None) -> str:
          if name not in ("root_color", "tip_color", "shininess", "lut_size", "memory_limit")}
     data = {"params": p, "seed": fur.pelt.seed, "lod": fur.pelt.texture_lod}
     if V.mapped(params):
-        from .variants import stored_plan
         data["variants"] = (variant_plan or stored_plan(fur.pelt)).to_json()
     return digest(data)
 

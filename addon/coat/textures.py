@@ -30,8 +30,11 @@ def textures_current(fur, key) -> bool:
 
 
 def variant_textures(fur, k):
-    """Variant ``k``'s images (k >= 1: the Surface Map variants past the first): {"shells", "fin", "color"}."""
+    """Variant ``k``'s images, {"shells", "fin", "color"}: the coat's own for 0, else the k-th block of
+    its Surface Map variants' images."""
     s = fur.pelt
+    if k == 0:
+        return {"shells": [r.image for r in s.shell_images], "fin": s.fin_image, "color": s.color_image}
     per = len(s.shell_images) + 2
     block = [r.image for r in s.variant_images][(k - 1) * per:k * per]
     return {"shells": block[:-2], "fin": block[-2], "color": block[-1]}
@@ -46,12 +49,9 @@ def texture_steps(fur, params, key, variant_plan=None, axes=None):
     if donor is not None:
         _copy_textures(fur, donor)
         return None
-    variant_plan = variant_plan or V.VariantPlan()
-    count = variant_plan.count
-    sets = [V.variant_params(params, axes or {}, variant_plan, k) for k in range(count)] if V.mapped(params) else [params]
-    shear = V.common_shear(sets, s.seed)
-    mine = textures_of(fur)
-    keep = not any(shared(fur, im) for im in mine)
+    sets, shear = V.strand_sets(params, axes or {}, variant_plan or V.VariantPlan(), s.seed)
+    count = len(sets)
+    keep = not any(shared(fur, im) for im in textures_of(fur))
     baked, first = [], None
     for k, one in enumerate(sets):
         span = 0.05 + 0.75 * k / count, 0.05 + 0.75 * (k + 1) / count
@@ -59,7 +59,7 @@ def texture_steps(fur, params, key, variant_plan=None, axes=None):
         first = tex if first is None else first
         existing = None
         if keep and k == 0:
-            existing = {"shells": [r.image for r in s.shell_images], "fin": s.fin_image, "color": s.color_image}
+            existing = variant_textures(fur, 0)
         elif keep and len(s.variant_images) >= k * (len(s.shell_images) + 2):
             existing = variant_textures(fur, k)
             roles = [im.get(ROLE, "") for im in (*existing["shells"], existing["fin"], existing["color"])]
@@ -229,8 +229,9 @@ def material_steps(fur):
     reuse = {m.get(ROLE): m for m in own}
     name = label(fur)
     shell_mats = []
-    others = [variant_textures(fur, k) for k in range(1, stored_plan(s).count)]
-    levels = stored_plan(s).to_json()
+    variant_plan = stored_plan(s)
+    others = [variant_textures(fur, k) for k in range(1, variant_plan.count)]
+    levels = variant_plan.to_json()
     for i, im in enumerate(shells):
         role = f"Shells {i}"
         m = M.shell_material(datablock_name(name, role), im, i, slices, s.color_image, s.lights, existing=reuse.get(role),

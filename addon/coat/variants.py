@@ -19,10 +19,10 @@ import bpy
 from ... import furgen
 from ...furgen import variants as V
 from ... import attributes as A
-from ..arrays import corner_uv, pixels, write_attribute
+from ..arrays import LUMA, corner_uv, loaded, pixels, write_attribute
+from ..strands import parse_source
 from .owners import PeltError, quiet
 
-_LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
 _PROBE = "pelt_probe"
 
 
@@ -38,7 +38,7 @@ def axes(params) -> dict:
 
 
 def _label(source: str) -> str:
-    kind, _, name = source.partition(":")
+    kind, name = parse_source(source)
     return f"{'image' if kind == 'image' else 'vertex group'} '{name}'"
 
 
@@ -54,14 +54,12 @@ def check(fur, params):
         raise PeltError(f"{len(found)} different Surface Maps ({', '.join(_label(s) for s in found)}); allowed at most "
                         f"{V.MOST_MAPS}: let parameters share a map")
     for source in found:
-        kind, _, name = source.partition(":")
+        kind, name = parse_source(source)
         if kind == "image":
             im = bpy.data.images.get(name)
             if im is None:
                 raise PeltError(f"Surface Map image '{name}' does not exist")
-            if not im.has_data and tuple(im.size) == (0, 0):
-                im.reload()
-            if tuple(im.size) == (0, 0):
+            if not loaded(im):
                 raise PeltError(f"Surface Map image '{name}' is not loaded (is its file missing?)")
             if fur.pelt.uv_map not in surface.data.uv_layers:
                 raise PeltError(f"'{surface.name}' has no UV map '{fur.pelt.uv_map}' to read the Surface Map image '{name}' through")
@@ -124,14 +122,14 @@ def map_values(fur, source) -> np.ndarray:
     """One Surface Map's values in [0, 1] at every vertex of the coat's surface (checked first)."""
     surface = fur.pelt.surface
     me = surface.data
-    kind, _, name = source.partition(":")
+    kind, name = parse_source(source)
     if kind == "image":
         im = bpy.data.images[name]
         corner_vertex = np.empty(len(me.loops), np.int32)
         me.loops.foreach_get("vertex_index", corner_vertex)
         # a map is data: its stored values as they are (mid grey is the middle), as Texture (Tile) reads them
         rgba = furgen.image_at_points(pixels(im), corner_uv(me, fur.pelt.uv_map), corner_vertex, len(me.vertices))
-        return np.clip(rgba[:, :3] @ _LUMA, 0.0, 1.0)
+        return np.clip(rgba[:, :3] @ LUMA, 0.0, 1.0)
     if _point_float(me, name) and surface.vertex_groups.get(name) is None:
         values = np.empty(len(me.vertices), np.float32)
         me.attributes[name].data.foreach_get("value", values)
@@ -148,7 +146,7 @@ def plan(fur, params):
     variant_plan = V.plan(values, [_label(s) for s in found])
     reads = []
     for n, (source, v) in enumerate(zip(found, values)):
-        kind, _, name = source.partition(":")
+        kind, name = parse_source(source)
         reads.append((A.SURFACE_MAPS[n], v) if kind == "image" else (name, None))
     return variant_plan, axes(params), reads
 
