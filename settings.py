@@ -170,6 +170,12 @@ GEOMETRY_SETTINGS = [
     Setting("cull_margin", "float", "Cull Margin", math.radians(30),
             "Faces turned up to this angle past edge-on keep their fur, which still shows over the silhouette", GEOMETRY,
             {COAT: "Cull Margin"}, {"min": 0.0, "max": math.pi / 2, "subtype": "ANGLE"}),
+    Setting("skin_simplify", "int", "Simplify Skin", 0,
+            "Grow the shells and fins from the skin un-subdivided this many times, each about halving its vertices: "
+            "for dense meshes whose edges are far smaller on screen than the fur (0 = the whole skin; off while the fur moves)",
+            GEOMETRY, limits={"min": 0, "max": 6}),
+    Setting(None, "bool", "Simplified Skin", False, "Grow from the modifier's input, the skin Simplify Skin made (set by Pelt)",
+            inputs={COAT: "Simplified Skin"}, value=lambda s: skin_level(s) > 0),
     Setting("stable_mode", "enum", "Stable Topology", "RENDERS",
             "Keep the coat's vertex count fixed across the shot (needed for motion blur)", SHOT, {COAT: "Stable Mode"},
             {"items": STABLE_MODES}, to_input=lambda v, s: next(n for ident, _l, _h, n in STABLE_MODES if ident == v)),
@@ -243,6 +249,12 @@ MOTION_SETTINGS = [
 ]
 
 MOTION_AMOUNTS = {"droop": "motion_droop", "wind": "motion_wind", "inertia": "motion_inertia"}   # a part is on when its amount is
+
+
+def skin_level(settings) -> int:
+    """The un-subdivisions the coat's skin gets: Simplify Skin, but none while the fur moves (the motion
+    modifier keeps its state per vertex of the whole surface)."""
+    return 0 if motion_parts(settings) else settings.skin_simplify
 
 
 def motion_parts(settings) -> tuple:

@@ -64,6 +64,8 @@ class PELT_OT_add_fur(bpy.types.Operator):
     fur_shadows: EnumProperty(name="Fur Shadows", items=FUR_SHADOWS, default="PROXY", description="What casts the coat's shadows")
     camera_culling: BoolProperty(name="Camera Culling", default=False, description="No fur where the scene camera cannot see it (adaptive mode only)")
     seed: IntProperty(name="Seed", default=0, min=0)
+    skin_simplify: IntProperty(name="Simplify Skin", default=0, min=0, max=6,
+                               description="Grow from the skin un-subdivided this many times (each about halves its vertices)")
 
     @classmethod
     def poll(cls, context):
@@ -79,7 +81,8 @@ class PELT_OT_add_fur(bpy.types.Operator):
 
     def run(self, context, defer):
         overrides = {"auto_shells": self.auto_shells, "fins": self.fins, "silhouette_fins": self.silhouette_fins,
-                     "fur_shadows": self.fur_shadows, "camera_culling": self.camera_culling, "seed": self.seed}
+                     "fur_shadows": self.fur_shadows, "camera_culling": self.camera_culling, "seed": self.seed,
+                     "skin_simplify": self.skin_simplify}
         for key in ("shells", "max_shells", "height", "resolution", "density"):
             value = getattr(self, key)
             if value:

@@ -4,6 +4,7 @@ in collapsible sub-panels (Coat, Strands, Look, Motion), with the preset menu at
 import bpy
 
 from .. import furgen
+from .. import settings as S
 from . import presets as P
 from . import strand_props as SP
 from .coat import variants as VR
@@ -109,6 +110,11 @@ def _draw_coat(layout, coat):
     col.prop(s, "camera_culling")
     if s.camera_culling:
         col.prop(s, "cull_margin")
+    row = col.row()
+    row.prop(s, "skin_simplify")
+    if s.skin_simplify and S.motion_parts(s):
+        row.active = False
+        col.label(text="Simplify Skin is off while the fur moves", icon="INFO")
     col.separator()
     if s.surface is not None:   # masks name the surface's vertex groups (or any attribute)
         for key, op in (("density_mask", "pelt.paint_density"), ("length_map", "pelt.paint_length")):

@@ -1,12 +1,14 @@
 """Add Fur on a production-size mesh: its time, the coat's size and the process's peak memory.
 
-    .venv/bin/python -m benchmarks.big_mesh [--level L] [--out DIR]
+    .venv/bin/python -m benchmarks.big_mesh [--level L] [--simplify N] [--out DIR]
 
 Suzanne subdivided (level 5: 504,482 vertices, applied), smooth, with a camera 4 units in front of it;
 Add Fur at its defaults, as a script calls it (the whole bake at once), in a fresh process. Memory is
 the process's peak resident size, less what it held before Add Fur, per vertex of the evaluated coat;
 Blender's Array modifier making as many vertices from the same mesh is measured the same way in a
-process of its own. Goals (issue 28): at most 8 s and a peak of at most 2.5 GB.
+process of its own. Then the same Add Fur with Simplify Skin N (a coat that models only what a camera
+this far needs: the skin's edges are about 2 px at 1920 px), in a process of its own. Goals (issue 28):
+at most 8 s and a peak of at most 2.5 GB.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import time
 from pathlib import Path
 
 GOAL_SECONDS, GOAL_PEAK_GB = 8.0, 2.5
+SIMPLIFY = 2   # the second coat's Simplify Skin
 
 
 def peak_bytes() -> int:
@@ -44,7 +47,7 @@ def stage(level):
     return head
 
 
-def child(mode, level, count):
+def child(mode, level, count, simplify=0):
     """One measurement in this process: JSON on stdout."""
     if mode == "coat":
         from devtools.blender import install
@@ -55,22 +58,33 @@ def child(mode, level, count):
     before = peak_bytes()
     t = time.perf_counter()
     if mode == "coat":
-        assert bpy.ops.pelt.add_fur() == {"FINISHED"}
+        assert bpy.ops.pelt.add_fur(skin_simplify=simplify) == {"FINISHED"}
         obj = bpy.data.objects[f"{head.name} Fur"]
     else:
         obj = head
         array = head.modifiers.new("Array", "ARRAY")
         array.count = count
     dg.update()
-    vertices = len(obj.evaluated_get(dg).data.vertices)
+    me = obj.evaluated_get(dg).data
+    vertices = len(me.vertices)
     seconds = time.perf_counter() - t
     print(json.dumps({"seconds": seconds, "vertices": vertices, "skin": len(head.data.vertices),
-                      "peak": peak_bytes(), "before": before}))
+                      "peak": peak_bytes(), "before": before, "mesh_bytes": mesh_bytes(me)}))
 
 
-def run(mode, level, count=0):
+ITEM_BYTES = {"FLOAT": 4, "INT": 4, "BOOLEAN": 1, "INT8": 1, "FLOAT2": 8, "INT32_2D": 8, "INT16_2D": 4, "INT8_2D": 2,
+              "FLOAT_VECTOR": 12, "FLOAT_COLOR": 16, "BYTE_COLOR": 4, "QUATERNION": 16, "FLOAT4X4": 64}
+
+
+def mesh_bytes(me) -> int:
+    """The bytes a mesh's attributes hold (every layer, selections included) and its face offsets."""
+    size = {"POINT": len(me.vertices), "EDGE": len(me.edges), "FACE": len(me.polygons), "CORNER": len(me.loops)}
+    return sum(size[a.domain] * ITEM_BYTES[a.data_type] for a in me.attributes) + 4 * (len(me.polygons) + 1)
+
+
+def run(mode, level, count=0, simplify=0):
     out = subprocess.run([sys.executable, "-m", "benchmarks.big_mesh", "--child", mode, "--level", str(level),
-                          "--count", str(count)], check=True, capture_output=True, text=True).stdout
+                          "--count", str(count), "--simplify", str(simplify)], check=True, capture_output=True, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
@@ -80,26 +94,37 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=None, help="where the report goes (default benchmarks/results)")
     ap.add_argument("--child", choices=("coat", "array"), help=argparse.SUPPRESS)
     ap.add_argument("--count", type=int, default=0, help=argparse.SUPPRESS)
+    ap.add_argument("--simplify", type=int, default=SIMPLIFY, help=f"the second coat's Simplify Skin (default {SIMPLIFY})")
     args = ap.parse_args(argv)
     if args.child:
-        child(args.child, args.level, args.count)
+        child(args.child, args.level, args.count, args.simplify)
         return 0
     from devtools.results import Report, command_line
     import bpy  # noqa: F401  (the report names the Blender line its children measure with)
     report = Report("big_mesh", command_line("benchmarks.big_mesh", argv if argv is not None else sys.argv[1:]), args.out)
     coat = run("coat", args.level)
+    simplified = run("coat", args.level, simplify=args.simplify)
     copies = max(1, round(coat["vertices"] / coat["skin"]))
     array = run("array", args.level, copies)
     grown = coat["peak"] - coat["before"]
     per_coat = grown / coat["vertices"]
     per_array = (array["peak"] - array["before"]) / array["vertices"]
     met = coat["seconds"] <= GOAL_SECONDS and coat["peak"] <= GOAL_PEAK_GB * 1e9
+    met_simplified = simplified["seconds"] <= GOAL_SECONDS and simplified["peak"] <= GOAL_PEAK_GB * 1e9
     report.line(f"Suzanne subdivided to {coat['skin']:,} vertices, a camera 4 units in front of it; Add Fur at its defaults "
                 f"in a fresh process: **{coat['seconds']:.1f} s**, {coat['vertices']:,} coat vertices, the process's peak "
                 f"resident memory **{coat['peak'] / 1e9:.2f} GB** ({grown / 1e9:.2f} GB more than before Add Fur: "
-                f"{per_coat:.0f} B a coat vertex). Blender's Array modifier making {array['vertices']:,} vertices "
-                f"({copies} copies) from the same mesh: {array['seconds']:.1f} s, {per_array:.0f} B a vertex. Goals: at "
+                f"{per_coat:.0f} B a coat vertex, of which the evaluated coat's attributes hold "
+                f"{coat['mesh_bytes'] / coat['vertices']:.0f} B). Blender's Array modifier making {array['vertices']:,} vertices "
+                f"({copies} copies) from the same mesh: {array['seconds']:.1f} s, {per_array:.0f} B a vertex "
+                f"({array['mesh_bytes'] / array['vertices']:.0f} B in its attributes). Goals: at "
                 f"most {GOAL_SECONDS:g} s and {GOAL_PEAK_GB:g} GB: **{'met' if met else 'missed'}**.")
+    report.line()
+    report.line(f"The same with Simplify Skin {args.simplify} (Add Fur's setting; the look it costs: "
+                f"`python -m benchmarks.tradeoff --skin`): **{simplified['seconds']:.1f} s**, {simplified['vertices']:,} coat "
+                f"vertices, peak **{simplified['peak'] / 1e9:.2f} GB** "
+                f"({(simplified['peak'] - simplified['before']) / max(simplified['vertices'], 1):.0f} B a coat vertex). "
+                f"Goals: **{'met' if met_simplified else 'missed'}**.")
     report.write()
     return 0
 

@@ -249,6 +249,8 @@ def main(argv=None):
                     help="only whether Cycles' curves stand in for EEVEE's in the resolved fringe (the quick sphere, 128 px, about 13 minutes)")
     ap.add_argument("--groom", action="store_true",
                     help="only Fur from Curves' coat against the procedural groom it was made from")
+    ap.add_argument("--skin", action="store_true",
+                    help="only Simplify Skin's levels against the whole skin on a subdivided Suzanne (no curves)")
     ap.add_argument("--seeds", type=int, default=0, metavar="N",
                     help="--fringe: also the default for N more draws of the coat's strands, each against its own curves")
     args = ap.parse_args(argv)
@@ -274,6 +276,8 @@ def main(argv=None):
         return curve_samples(pelt, args.out)
     if args.fringe_engines:
         return fringe_engines(pelt, args.out)
+    if args.skin:
+        return skin_levels(pelt, args.size or 256, args.samples or 2, args.out)
     scene, skin, fur, cameras = sphere_scene(pelt, args.density) if args.quick else bear_scene(pelt, size)
     scene.render.film_transparent = True
     resolution, slices = fur.pelt.resolution, fur.pelt.slices
@@ -363,6 +367,59 @@ def level_of_detail(pelt, size, samples, out):
                 f"(64 shells), SSIM of luminance downsampled 2×.")
     report.line()
     report.table(["camera", "Auto vertices", "64 shells' vertices", "Auto's share", "SSIM against 64 shells"], rows)
+    report.write()
+    return 0
+
+
+SKIN_MESH_LEVEL = 4   # Suzanne subdivided 4 times: 126,290 vertices
+SKIN_LEVELS = (0, 1, 2, 3, 4)
+
+
+def skin_levels(pelt, size, samples, out):
+    """Simplify Skin: the coat at each level against the whole skin's (level 0) on a dense mesh, Suzanne
+    subdivided SKIN_MESH_LEVEL times, at ``size`` pixels: vertices, render time, SSIM, fringe IoU."""
+    from benchmarks.big_mesh import stage
+    report = Report("skin_simplify", COMMAND, out)
+    head = stage(SKIN_MESH_LEVEL)
+    scene = bpy.context.scene
+    scene.render.film_transparent = True
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    scene.collection.objects.link(sun)
+    sun.rotation_euler = (math.radians(50), 0.0, math.radians(30))
+    assert bpy.ops.pelt.add_fur() == {"FINISHED"}
+    fur = bpy.data.objects[f"{head.name} Fur"]
+    fur.pelt.stable_mode = "OFF"
+    fur.hide_render = True
+    body = render(scene, size, 1, "CYCLES")[0][..., 3] > 0.5   # the bare skin
+    fur.hide_render = False
+    rows, whole = [], None
+    for level in SKIN_LEVELS:
+        fur.pelt.skin_simplify = level
+        _, n = evaluate(fur, repeat=1)
+        img, _first, later = shoot(scene, size, samples, EEVEE, twice=True)
+        keep(img, "suzanne", f"simplify {level}")
+        if whole is None:
+            whole = (img, n, later)
+        ssim, colour, iou = compare(img, whole[0], body)
+        rows.append((level, f"{n:,}", f"{n / whole[1]:.0%}", f"{later / whole[2]:.2f}×", f"{ssim:.3f}", f"{iou:.3f}", f"{colour:.3f}"))
+        print(f"simplify {level}: {n:,} vertices, render {later:.1f} s, SSIM {ssim:.3f}, fringe IoU {iou:.3f}", flush=True)
+    # the floor of these figures: the whole skin's coat from other strands (seed 1) against seed 0's
+    fur.pelt.skin_simplify = 0
+    fur.pelt.seed = 1
+    pelt.addon.live.flush()
+    _, n = evaluate(fur, repeat=1)
+    img, _first, later = shoot(scene, size, samples, EEVEE, twice=True)
+    ssim, colour, iou = compare(img, whole[0], body)
+    rows.append(("0, seed 1 (other strands)", f"{n:,}", f"{n / whole[1]:.0%}", f"{later / whole[2]:.2f}×", f"{ssim:.3f}",
+                 f"{iou:.3f}", f"{colour:.3f}"))
+    report.line(f"Suzanne subdivided {SKIN_MESH_LEVEL} times ({len(head.data.vertices):,} vertices), smooth, its camera 4 units "
+                f"away, a sun; the default coat at {size} px, EEVEE {samples} samples (the later of two renders), each Simplify "
+                f"Skin level against the whole skin's coat (level 0): SSIM of luminance downsampled 2×, the fringe IoU "
+                f"(alpha > 0.5 outside the bare skin) and the largest relative difference of the fur's mean colour. The last "
+                f"row is their floor: the whole skin's coat drawn from other strands (seed 1), which differs from seed 0's "
+                f"strand by strand as much as any change of pattern does.")
+    report.line()
+    report.table(["Simplify Skin", "coat vertices", "of the whole skin's", "render time", "SSIM", "fringe IoU", "colour diff"], rows)
     report.write()
     return 0
 

@@ -672,6 +672,20 @@ PROBES = [
           "        elif surface.vertex_groups.get(name) is None and not _point_float(surface.data, name):",
           "        elif False:",
           ("tests/test_surface_maps.py::test_a_map_that_cannot_be_read_says_why_and_the_textures_stay",)),
+    # --- Simplify Skin -----------------------------------------------------------------------------------
+    Probe("Simplify Skin's modifiers stay after the coat's", "addon/coat/sync.py",
+          "        if at != index:", "        if False:",
+          ("tests/test_skin_simplify.py::test_the_coat_grows_from_the_unsubdivided_skin_and_goes_back_whole",)),
+    Probe("the coat grows from the whole surface though its skin is simplified", "addon/geometry/core.py",
+          '    geo = switch(t, "GEOMETRY", I["Simplified Skin"], surface.outputs["Geometry"], I[SKIN_INPUT[0]])',
+          '    geo = surface.outputs["Geometry"]',
+          ("tests/test_skin_simplify.py::test_the_coat_grows_from_the_unsubdivided_skin_and_goes_back_whole",)),
+    Probe("Simplify Skin stays on while the fur moves", "settings.py",
+          "    return 0 if motion_parts(settings) else settings.skin_simplify", "    return settings.skin_simplify",
+          ("tests/test_skin_simplify.py::test_simplify_skin_keeps_the_density_mask_and_is_off_while_the_fur_moves",)),
+    Probe("the vertex limit counts the whole skin", "addon/coat/params.py",
+          "    share = 0.5 ** simplify", "    share = 1.0",
+          ("tests/test_skin_simplify.py::test_the_vertex_limit_counts_the_simplified_skin",)),
 ]
 
 

@@ -76,9 +76,9 @@ def test_every_rows_input_exists_with_the_rows_default(blender):
                 default = item.default_value
                 default = tuple(default) if row.kind in ("vector", "color") else default
                 assert close(default, row.input_default), (group, name, default, row.input_default)
-        extra = set(have) - {name for name, _ in S.inputs_of(group)} - {"Geometry", "Coverage", "Height", "Brightness",
+        extra = set(have) - {name for name, _ in S.inputs_of(group)} - {"Geometry", "Skin In", "Coverage", "Height", "Brightness",
                                                                        "Base Normal", "Density", "Sheen", "Irradiance", "Is Fin", "Surface RGB"}
-        assert not extra, (group, extra)   # nothing but the table's inputs (and the shading group's own data)
+        assert not extra, (group, extra)   # nothing but the table's inputs (geometry, and the shading group's own data)
 
 
 def _other_value(row, settings):

@@ -25,7 +25,8 @@ from .params import check_texture_memory, estimate, stored_params, uv_scale
 DEFAULT_VERTEX_LIMIT = 20_000_000
 # Add Fur's settings a caller may give besides FurGen's parameters
 OVERRIDES = ("auto_shells", "min_shells", "pixels_per_shell", "fins", "silhouette_fins", "stable_mode", "density_mask",
-             "length_map", "seed", "texture_lod", "fur_shadows", "camera_culling", "cull_margin")
+             "length_map", "seed", "texture_lod", "fur_shadows", "camera_culling", "cull_margin",
+             "skin_simplify")
 
 
 def plan(surface, *, preset="bear", overrides=None, vertex_limit=DEFAULT_VERTEX_LIMIT):
@@ -42,7 +43,7 @@ def plan(surface, *, preset="bear", overrides=None, vertex_limit=DEFAULT_VERTEX_
         raise PeltError(str(e)) from None
     auto = overrides.get("auto_shells", True)
     worst = min(overrides.get("max_shells", params.shells), params.shells) if auto else params.shells
-    need = estimate(surface, worst, overrides.get("fins", True))
+    need = estimate(surface, worst, overrides.get("fins", True), overrides.get("skin_simplify", 0))
     if need > vertex_limit:
         raise PeltError(f"this coat would have about {need:,} vertices ({worst} shells on {len(surface.data.vertices):,} "
                         f"vertices plus fins), over the limit of {vertex_limit:,}; use fewer shells or a lighter mesh")
@@ -163,6 +164,7 @@ def remove(fur):
         rename_for(heir, [x for x in owned(heir) if x in items and x.name.startswith(f"Pelt {name} ")
                           or x in items and x.name in (f"Pelt {name}", f"Pelt Lights {name}")])
     sync.drop_motion_groups()
+    sync.drop_skin_group()
     if not all_coats():
         for group in (find_core(), M.find_shading()):
             if group is not None and group.users == 0:

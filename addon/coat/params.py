@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 
 import numpy as np
 
@@ -51,10 +52,12 @@ def check_texture_memory(params, what="these textures", sets=1):
                         f"{params.memory_limit / 2**20:.0f} MiB limit; lower the resolution, slices or density{sets_text}")
 
 
-def estimate(surface, shells: int, fins: bool) -> int:
-    """Vertices of a coat of ``shells`` shells (and fins) on ``surface``."""
+def estimate(surface, shells: int, fins: bool, simplify: int = 0) -> int:
+    """Vertices of a coat of ``shells`` shells (and fins) on ``surface``, un-subdivided ``simplify`` times
+    (each about halves the skin)."""
     me = surface.data
-    return furgen.coat_vertex_count(len(me.vertices), len(me.edges), shells, fins)
+    share = 0.5 ** simplify
+    return furgen.coat_vertex_count(math.ceil(len(me.vertices) * share), math.ceil(len(me.edges) * share), shells, fins)
 
 
 def uv_scale(surface, uv_map: str, tile_size: float) -> float:

@@ -12,6 +12,7 @@ from ...shaders.nodetree import add_driver
 from ..geometry import inputs as GI
 from ..geometry import motion as MO
 from ..geometry.proxy import find_proxy_group, proxy_group
+from ..geometry import skin as SK
 from ..images import ROLE
 from .owners import WORK, datablock_name, drop_orphans, label
 from .params import baked_slices, look_of
@@ -28,11 +29,13 @@ def geometry(fur):
     if mod is None or mod.node_group is None:
         return
     WORK["geometry"] += 1
+    skin(fur)
     values = S.input_values(s, S.COAT)
     GI.set_inputs(mod, values)
     proxy = s.shadow_proxy.modifiers.get(PROXY_MODIFIER) if s.shadow_proxy is not None else None
     if proxy is not None and proxy.node_group is not None:   # the proxy stands for the whole coat: never culled
-        GI.set_inputs(proxy, dict(values, **{"Camera Culling": False, "Motion": False, "Material": s.shadow_material}))
+        GI.set_inputs(proxy, dict(values, **{"Camera Culling": False, "Motion": False, "Simplified Skin": False,
+                                             "Material": s.shadow_material}))
         s.shadow_proxy.update_tag()
     motion = fur.modifiers.get(MO.MODIFIER)
     if motion is not None and motion.node_group is not None:
@@ -72,6 +75,40 @@ def motion(fur):
             s.motion_baked = False
             drop_motion_groups()
     geometry(fur)
+
+
+def skin(fur):
+    """Simplify Skin: before the coat's modifier, one that fetches the surface and a Decimate that
+    un-subdivides it (the coat then grows from its input); neither at level 0, nor while the fur moves."""
+    s = fur.pelt
+    level = S.skin_level(s)
+    fetch, simplify = fur.modifiers.get(SK.SKIN_MODIFIER), fur.modifiers.get(SK.SIMPLIFY_MODIFIER)
+    if level == 0:
+        for mod in (fetch, simplify):
+            if mod is not None:
+                fur.modifiers.remove(mod)
+        drop_skin_group()
+        return
+    if fetch is None:
+        fetch = fur.modifiers.new(SK.SKIN_MODIFIER, "NODES")
+    if fetch.node_group is None or SK.SKIN_TAG not in fetch.node_group:
+        fetch.node_group = SK.skin_group()
+    GI.set_input(fetch, "Surface", s.surface)
+    if simplify is None:
+        simplify = fur.modifiers.new(SK.SIMPLIFY_MODIFIER, "DECIMATE")
+        simplify.decimate_type = "UNSUBDIV"
+    if simplify.iterations != level:
+        simplify.iterations = level
+    for index, mod in enumerate((fetch, simplify)):   # first in the stack: the coat grows from their result
+        at = fur.modifiers.find(mod.name)
+        if at != index:
+            fur.modifiers.move(at, index)
+
+
+def drop_skin_group():
+    group = SK.find_skin_group()
+    if group is not None and group.users == 0:
+        bpy.data.node_groups.remove(group)
 
 
 def drop_motion_groups():

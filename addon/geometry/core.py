@@ -12,9 +12,11 @@ from . import cache, inputs as GI
 from .nodes import delete, named, on_domain, remove, sample, store, switch, xy
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 24  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 25  # bump when the tree changes: files made by older versions get rebuilt
 CORE_TAG = "pelt_core_version"   # the ID property that marks the core group (its name is for people)
 
+# the skin Simplify Skin made (the coat modifier's input geometry, handed on by the wrapper)
+SKIN_INPUT = ("Skin In", "INPUT", "NodeSocketGeometry", {})
 CORE_OUTPUTS = [("Skin", "OUTPUT", "NodeSocketGeometry", {}), ("Fins", "OUTPUT", "NodeSocketGeometry", {}),
                 ("Count", "OUTPUT", "NodeSocketFloat", {}), ("Drawn", "OUTPUT", "NodeSocketInt", {}),
                 ("Need", "OUTPUT", "NodeSocketFloat", {})]
@@ -45,7 +47,7 @@ def core_group(use_cache=True):
             return loaded
     if tree is None:
         tree = bpy.data.node_groups.new(CORE_NAME, "GeometryNodeTree")
-    GI.declare(tree, outputs=CORE_OUTPUTS)
+    GI.declare(tree, outputs=CORE_OUTPUTS, extra=(SKIN_INPUT,))
     _build_core(Tree(tree))
     tree[CORE_TAG] = CORE_VERSION
     if via_cache:
@@ -56,7 +58,9 @@ def core_group(use_cache=True):
 def around_core(tree, extra=()):
     """Clear ``tree`` into a group with the modifier's inputs (and ``extra``) that hands every input on
     to one core node. Returns (builder, group input, group output, core node)."""
-    GI.declare(tree, extra=extra)
+    # the modifier's input geometry (a coat object's own stack: Simplify Skin's skin) must come first
+    GI.declare(tree, outputs=(("Geometry", "OUTPUT", "NodeSocketGeometry", {}), ("Geometry", "INPUT", "NodeSocketGeometry", {})),
+               extra=extra)
     t = Tree(tree)
     gi = t.node("NodeGroupInput")
     go = t.node("NodeGroupOutput")
@@ -64,6 +68,7 @@ def around_core(tree, extra=()):
     core.node_tree = core_group()
     for name in GI.input_names():
         t.link(gi.outputs[name], core.inputs[name])
+    t.link(gi.outputs["Geometry"], core.inputs[SKIN_INPUT[0]])
     return t, gi, go, core
 
 
@@ -204,7 +209,9 @@ def _build_core(t: Tree):
 
     surface = t.node("GeometryNodeObjectInfo", transform_space="RELATIVE")
     t.link(I["Surface"], surface.inputs["Object"])
-    geo = surface.outputs["Geometry"]
+    # Simplify Skin: the modifiers before the coat's fetched the surface (in this object's space too)
+    # and un-subdivided it (addon/coat/sync.py: skin)
+    geo = switch(t, "GEOMETRY", I["Simplified Skin"], surface.outputs["Geometry"], I[SKIN_INPUT[0]])
     # which surface vertex each coat vertex grows from: the motion modifier's state is kept per surface
     # vertex (dropped at the outputs unless Motion is on, so a still coat carries nothing extra)
     # (a switch evaluates only the branch it picks: a coat without motion stores nothing)
@@ -269,7 +276,9 @@ def _build_core(t: Tree):
     geo = store(t, geo, A.KIND, A.KIND_SHELL, "INT", "FACE")
     skin = remove(t, geo, (I["UV Map"], I["Comb Map"], I["Color Map"], I["Variant Map"], I["Variant Map 2"], "pelt_lean"))   # pelt_uv carries the UVs, scaled; pelt_color the colour
     # (a coat without fins skips the edge pass: the switch evaluates only the branch it picks)
-    weight = switch(t, "FLOAT", I["Fins"], 1.0, _chord_weight(t, skin, normal, I["Height"]))
+    # (the skin's stored normal: a plain read where the Normal field would be normalised again)
+    stored_normal = named(t, A.BASE_NORMAL, "FLOAT_VECTOR").outputs["Attribute"]
+    weight = switch(t, "FLOAT", I["Fins"], 1.0, _chord_weight(t, skin, stored_normal, I["Height"]))
     skin = store(t, skin, A.FIN_WEIGHT, weight, "FLOAT", "POINT")
 
     # Camera, in this object's space. A missing camera reads as scale 0.
@@ -321,10 +330,10 @@ def _build_core(t: Tree):
     chosen = t.math("MULTIPLY", chosen, I["Fins"])
 
     # The chosen edges as a wire mesh, extruded in one native pass into just the fin quads, sharing
-    # vertices as the skin does. The extrusion has no offset: the one Set Position after realising
-    # lifts fin tops (height 1) with the shells, along the same leaning lift.
-    fin_src = store(t, skin, "pelt_base_pos", pos, "FLOAT_VECTOR", "POINT")
-    fin_src = store(t, fin_src, "pelt_fin", chosen, "BOOLEAN", "EDGE")
+    # vertices as the skin does. The extrusion has no offset (every fin vertex stands on its skin
+    # vertex): the one Set Position after realising lifts fin tops (height 1) with the shells, along
+    # the same leaning lift.
+    fin_src = store(t, skin, "pelt_fin", chosen, "BOOLEAN", "EDGE")
     fin_src = remove(t, fin_src, (A.UV, A.KIND))   # recomputed for fins: not worth carrying through
     fin_src = delete(t, fin_src, True, "FACE", "ONLY_FACE")
     keep = named(t, "pelt_fin", "BOOLEAN").outputs["Attribute"]
@@ -336,10 +345,13 @@ def _build_core(t: Tree):
     extrude.inputs["Offset Scale"].default_value = 0.0
     fins = store(t, extrude.outputs["Mesh"], A.HEIGHT, extrude.outputs["Top"], "FLOAT", "POINT")
     fins = store(t, fins, A.KIND, A.KIND_FIN, "INT", "FACE")
-    # UVs: v up the fin (0 at the skin), u along the edge in tiles from the face's first corner.
-    # The quad's diagonal corners 0 and 2 always sit on the edge's two different skin vertices.
-    base_pos = named(t, "pelt_base_pos", "FLOAT_VECTOR").outputs["Attribute"]
-    face = t.node("GeometryNodeFaceOfCorner").outputs["Face Index"]
+    # UVs: v up the fin (0 at the skin), u along the edge in tiles from the face's first corner, plus
+    # a random shift a fin. The quad's diagonal corners 0 and 2 always sit on the edge's two different
+    # skin vertices. What a face's four corners share (the edge's direction in tiles, and the offset
+    # that puts u = 0 at corner 0 plus the shift) is evaluated once a face: a corner only takes
+    # u = position . direction + offset.
+    fin_pos = t.node("GeometryNodeInputPosition").outputs[0]
+    face = t.node("GeometryNodeInputIndex").outputs[0]   # on the face domain: the face's index
 
     def corner_base(sort):
         corners = t.node("GeometryNodeCornersOfFace")
@@ -347,20 +359,24 @@ def _build_core(t: Tree):
         corners.inputs["Sort Index"].default_value = sort
         vert = t.node("GeometryNodeVertexOfCorner")
         t.link(corners.outputs["Corner Index"], vert.inputs["Corner Index"])
-        return sample(t, fins, base_pos, vert.outputs["Vertex Index"], "FLOAT_VECTOR")
+        return sample(t, fins, fin_pos, vert.outputs["Vertex Index"], "FLOAT_VECTOR")
 
     p0 = corner_base(0)
     along = t.vmath("SUBTRACT", corner_base(2), p0)
-    u = t.math("DIVIDE", t.vmath("DOT_PRODUCT", t.vmath("SUBTRACT", base_pos, p0), t.vmath("NORMALIZE", along), out="Value"), I["Tile Size"])
+    along = t.vmath("SCALE", t.vmath("NORMALIZE", along), scale=t.math("DIVIDE", 1.0, I["Tile Size"]))
     rnd = t.node("FunctionNodeRandomValue", data_type="FLOAT")
     t.link(face, rnd.inputs["ID"])
+    offset = t.math("SUBTRACT", rnd.outputs[1], t.vmath("DOT_PRODUCT", p0, along, out="Value"))
+    u = t.vmath("DOT_PRODUCT", fin_pos, on_domain(t, along, "FACE", "FLOAT_VECTOR"), out="Value")
     fuv = t.node("ShaderNodeCombineXYZ")
-    t.link(t.math("ADD", u, rnd.outputs[1]), fuv.inputs["X"])
+    t.link(t.math("ADD", u, on_domain(t, offset, "FACE")), fuv.inputs["X"])
     t.link(named(t, A.HEIGHT).outputs["Attribute"], fuv.inputs["Y"])
     fins = store(t, fins, A.UV, fuv.outputs[0], "FLOAT2", "CORNER")
-    fins = remove(t, fins, ("pelt_base_pos", "pelt_fin"))
+    fins = remove(t, fins, ("pelt_fin",))
 
     skin = remove(t, skin, (A.FIN_WEIGHT,))   # the fins' alone
+    import os
+    if os.environ.get("PELT_EXP") == "TRIM": skin = remove(t, skin, (A.TANGENT, A.BASE_NORMAL))
     t.link(switch(t, "GEOMETRY", I["Motion"], remove(t, skin, (A.VERTEX,)), skin), go.inputs["Skin"])
     t.link(switch(t, "GEOMETRY", I["Motion"], remove(t, fins, (A.VERTEX,)), fins), go.inputs["Fins"])
     t.link(count, go.inputs["Count"])
