@@ -375,8 +375,6 @@ def _build_core(t: Tree):
     fins = remove(t, fins, ("pelt_fin",))
 
     skin = remove(t, skin, (A.FIN_WEIGHT,))   # the fins' alone
-    import os
-    if os.environ.get("PELT_EXP") == "TRIM": skin = remove(t, skin, (A.TANGENT, A.BASE_NORMAL))
     t.link(switch(t, "GEOMETRY", I["Motion"], remove(t, skin, (A.VERTEX,)), skin), go.inputs["Skin"])
     t.link(switch(t, "GEOMETRY", I["Motion"], remove(t, fins, (A.VERTEX,)), fins), go.inputs["Fins"])
     t.link(count, go.inputs["Count"])
