@@ -1,9 +1,10 @@
 """Add Fur on a production-size mesh: its time, the coat's size and the process's peak memory.
 
-    .venv/bin/python -m benchmarks.big_mesh [--level L] [--simplify N] [--out DIR]
+    .venv/bin/python -m benchmarks.big_mesh [--level L] [--simplify N] [--runs R] [--out DIR]
 
 Suzanne subdivided (level 5: 504,482 vertices, applied), smooth, with a camera 4 units in front of it;
-Add Fur at its defaults, as a script calls it (the whole bake at once), in a fresh process. Memory is
+Add Fur at its defaults, as a script calls it (the whole bake at once), in a fresh process (the median
+of R). Memory is
 the process's peak resident size, less what it held before Add Fur, per vertex of the evaluated coat;
 Blender's Array modifier making as many vertices from the same mesh is measured the same way in a
 process of its own. Then the same Add Fur with Simplify Skin N (a coat that models only what a camera
@@ -88,12 +89,24 @@ def run(mode, level, count=0, simplify=0):
     return json.loads(out.strip().splitlines()[-1])
 
 
+def spread(result) -> str:
+    return ", ".join(f"{s:.1f}" for s in result["runs"]) + " s"
+
+
+def median_run(runs, *args, **kw):
+    """The run of median time among ``runs`` fresh processes (this shared machine's times spread by a
+    third from one process to the next)."""
+    results = sorted((run(*args, **kw) for _ in range(runs)), key=lambda r: r["seconds"])
+    return dict(results[len(results) // 2], runs=[r["seconds"] for r in results])
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--level", type=int, default=5, help="Suzanne's subdivision level (5: 504,482 vertices)")
     ap.add_argument("--out", type=Path, default=None, help="where the report goes (default benchmarks/results)")
     ap.add_argument("--child", choices=("coat", "array"), help=argparse.SUPPRESS)
     ap.add_argument("--count", type=int, default=0, help=argparse.SUPPRESS)
+    ap.add_argument("--runs", type=int, default=3, help="fresh processes per coat; the median one is reported")
     ap.add_argument("--simplify", type=int, default=SIMPLIFY, help=f"the second coat's Simplify Skin (default {SIMPLIFY})")
     args = ap.parse_args(argv)
     if args.child:
@@ -102,8 +115,8 @@ def main(argv=None):
     from devtools.results import Report, command_line
     import bpy  # noqa: F401  (the report names the Blender line its children measure with)
     report = Report("big_mesh", command_line("benchmarks.big_mesh", argv if argv is not None else sys.argv[1:]), args.out)
-    coat = run("coat", args.level)
-    simplified = run("coat", args.level, simplify=args.simplify)
+    coat = median_run(args.runs, "coat", args.level)
+    simplified = median_run(args.runs, "coat", args.level, simplify=args.simplify)
     copies = max(1, round(coat["vertices"] / coat["skin"]))
     array = run("array", args.level, copies)
     grown = coat["peak"] - coat["before"]
@@ -112,7 +125,8 @@ def main(argv=None):
     met = coat["seconds"] <= GOAL_SECONDS and coat["peak"] <= GOAL_PEAK_GB * 1e9
     met_simplified = simplified["seconds"] <= GOAL_SECONDS and simplified["peak"] <= GOAL_PEAK_GB * 1e9
     report.line(f"Suzanne subdivided to {coat['skin']:,} vertices, a camera 4 units in front of it; Add Fur at its defaults "
-                f"in a fresh process: **{coat['seconds']:.1f} s**, {coat['vertices']:,} coat vertices, the process's peak "
+                f"in a fresh process (the median of {args.runs}: {spread(coat)}): **{coat['seconds']:.1f} s**, "
+                f"{coat['vertices']:,} coat vertices, the process's peak "
                 f"resident memory **{coat['peak'] / 1e9:.2f} GB** ({grown / 1e9:.2f} GB more than before Add Fur: "
                 f"{per_coat:.0f} B a coat vertex, of which the evaluated coat's attributes hold "
                 f"{coat['mesh_bytes'] / coat['vertices']:.0f} B). Blender's Array modifier making {array['vertices']:,} vertices "
@@ -121,7 +135,7 @@ def main(argv=None):
                 f"most {GOAL_SECONDS:g} s and {GOAL_PEAK_GB:g} GB: **{'met' if met else 'missed'}**.")
     report.line()
     report.line(f"The same with Simplify Skin {args.simplify} (Add Fur's setting; the look it costs: "
-                f"`python -m benchmarks.tradeoff --skin`): **{simplified['seconds']:.1f} s**, {simplified['vertices']:,} coat "
+                f"`python -m benchmarks.tradeoff --skin`; {spread(simplified)}): **{simplified['seconds']:.1f} s**, {simplified['vertices']:,} coat "
                 f"vertices, peak **{simplified['peak'] / 1e9:.2f} GB** "
                 f"({(simplified['peak'] - simplified['before']) / max(simplified['vertices'], 1):.0f} B a coat vertex). "
                 f"Goals: **{'met' if met_simplified else 'missed'}**.")

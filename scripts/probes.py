@@ -686,6 +686,9 @@ PROBES = [
     Probe("the vertex limit counts the whole skin", "addon/coat/params.py",
           "    share = 0.5 ** simplify", "    share = 1.0",
           ("tests/test_skin_simplify.py::test_the_vertex_limit_counts_the_simplified_skin",)),
+    Probe("the shot scan leaves Simplify Skin's Decimate off", "addon/coat/shot.py",
+          "            mod.show_viewport = True", "            pass",
+          ("tests/test_skin_simplify.py::test_the_shot_is_measured_on_the_whole_skin_and_the_skin_simplified_again",)),
 ]
 
 

@@ -141,3 +141,26 @@ def test_unsubdividing_keeps_the_same_vertices_when_the_surface_deforms(pelt):
     skin.data.vertices.foreach_set("co", jittered.ravel())
     skin.data.update()
     assert np.array_equal(kept(jittered), before)
+
+
+def test_the_shot_is_measured_on_the_whole_skin_and_the_skin_simplified_again(pelt):
+    """The shot scan skips the Decimate while it measures (it would only cost time) and brings it back."""
+    import bpy
+    skin = dense_surface(3)
+    scene = bpy.context.scene
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    cam.location, cam.rotation_euler = (0.0, -5.0, 0.0), (1.5708, 0.0, 0.0)
+    scene.frame_start = scene.frame_end = 1
+    activate(skin)
+    assert bpy.ops.pelt.add_fur(preset="bear", resolution=32, skin_simplify=1) == {"FINISHED"}
+    fur = pelt.addon.coat.owners.coat_of(skin)
+    simplified = len(evaluated(fur).vertices)
+    whole_count = pelt.addon.coat.shot.scan_shot(scene, [fur])[fur.name]
+    fur.pelt.skin_simplify = 0
+    assert pelt.addon.coat.shot.scan_shot(scene, [fur])[fur.name] == whole_count > 0
+    fur.pelt.skin_simplify = 1
+    pelt.addon.coat.shot.scan_shot(scene, [fur])
+    assert fur.modifiers["Pelt Simplify"].show_viewport
+    assert len(evaluated(fur).vertices) == simplified

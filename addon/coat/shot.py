@@ -8,11 +8,14 @@ signature of what was measured (frames, camera) tells a later scan when it is st
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import bpy
 
 from ... import furgen
 from ... import attributes as A
 from ..geometry import inputs as GI
+from ..geometry.skin import SIMPLIFY_MODIFIER
 from . import sync
 from .owners import coats, is_coat, quiet
 from .params import baked_slices
@@ -48,7 +51,7 @@ def scan_shot(scene, furs=None) -> dict:
     current = scene.frame_current, scene.frame_subframe
     needs = {f.name: [] for f in todo}
     try:
-        with GI.measuring(todo):
+        with GI.measuring(todo), _whole_skins(todo):
             for frame in range(lo, hi + 1):
                 scene.frame_set(frame)
                 dg = bpy.context.evaluated_depsgraph_get()
@@ -67,6 +70,21 @@ def scan_shot(scene, furs=None) -> dict:
         _set_stable(f, count, shot_signature(scene, f))
         out[f.name] = count
     return out
+
+
+@contextmanager
+def _whole_skins(furs):
+    """While the shot is measured, Simplify Skin's Decimate is skipped: the wanted count is read off
+    the whole skin (its nearest point to the camera: at least the simplified skin's count), where
+    un-subdividing would only cost time (about 1.5 s on half a million vertices)."""
+    skipped = [m for m in (f.modifiers.get(SIMPLIFY_MODIFIER) for f in furs) if m is not None and m.show_viewport]
+    for mod in skipped:
+        mod.show_viewport = False
+    try:
+        yield
+    finally:
+        for mod in skipped:
+            mod.show_viewport = True
 
 
 def _set_stable(fur, count, signature):
