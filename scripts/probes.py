@@ -689,6 +689,9 @@ PROBES = [
     Probe("the shot scan leaves Simplify Skin's Decimate off", "addon/coat/shot.py",
           "            mod.show_viewport = True", "            pass",
           ("tests/test_skin_simplify.py::test_the_shot_is_measured_on_the_whole_skin_and_the_skin_simplified_again",)),
+    Probe("Bake Fur to Mesh keeps Simplify Skin's modifiers", "addon/coat/baking.py",
+          "        if fur.modifiers.get(name) is not None:", "        if False:",
+          ("tests/test_skin_simplify.py::test_bake_fur_to_mesh_keeps_the_simplified_coat_and_drops_its_modifiers",)),
 ]
 
 

@@ -164,3 +164,16 @@ def test_the_shot_is_measured_on_the_whole_skin_and_the_skin_simplified_again(pe
     pelt.addon.coat.shot.scan_shot(scene, [fur])
     assert fur.modifiers["Pelt Simplify"].show_viewport
     assert len(evaluated(fur).vertices) == simplified
+
+
+def test_bake_fur_to_mesh_keeps_the_simplified_coat_and_drops_its_modifiers(pelt):
+    import bpy
+    skin = dense_surface(3)
+    fur = furry(pelt, skin, skin_simplify=1)
+    simplified = positions(evaluated(fur))
+    activate(fur)
+    assert bpy.ops.pelt.bake_to_mesh() == {"FINISHED"}
+    assert [m.name for m in fur.modifiers] == []
+    baked = positions(evaluated(fur))
+    assert baked.shape == simplified.shape and np.allclose(baked, simplified)
+    assert not [g for g in bpy.data.node_groups if "pelt_skin_version" in g]
