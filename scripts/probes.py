@@ -692,6 +692,10 @@ PROBES = [
     Probe("Bake Fur to Mesh keeps Simplify Skin's modifiers", "addon/coat/baking.py",
           "        if fur.modifiers.get(name) is not None:", "        if False:",
           ("tests/test_skin_simplify.py::test_bake_fur_to_mesh_keeps_the_simplified_coat_and_drops_its_modifiers",)),
+    Probe("fins' u taken along the unnormalised edge", "addon/geometry/core.py",
+          '    along = t.vmath("SCALE", t.vmath("NORMALIZE", along), scale=t.math("DIVIDE", 1.0, I["Tile Size"]))',
+          '    along = t.vmath("SCALE", along, scale=t.math("DIVIDE", 1.0, I["Tile Size"]))',
+          ("tests/test_geometry.py::test_fins_stand_on_edges_with_uvs_along_them",)),
 ]
 
 
