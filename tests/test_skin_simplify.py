@@ -102,6 +102,19 @@ def test_simplify_skin_keeps_the_density_mask_and_is_off_while_the_fur_moves(pel
     assert roots[:, 0].min() > -0.2   # no fur grows far into the masked half (its faces' edges only)
 
     fur.pelt.density_mask = ""
+    # an attribute and the UV map reach the coat through the coarse skin too: a Colour Source colour
+    paint = skin.data.attributes.new("Paint", "FLOAT_COLOR", "POINT")
+    paint.data.foreach_set("color", np.tile([0.8, 0.1, 0.05, 1.0], len(skin.data.vertices)).astype(np.float32))
+    fur.pelt.color_attribute = "Paint"
+    fur.pelt.color_source = "ATTRIBUTE"
+    me = evaluated(fur)
+    colour = np.empty(len(me.vertices) * 4, np.float32)
+    me.attributes[A.COLOR].data.foreach_get("color", colour)
+    np.testing.assert_allclose(colour.reshape(-1, 4)[:, :3], [[0.8, 0.1, 0.05]] * len(me.vertices), atol=1e-5)
+    uv = np.empty(len(me.loops) * 2, np.float32)
+    me.attributes[A.UV].data.foreach_get("vector", uv)
+    assert np.ptp(uv.reshape(-1, 2), axis=0).min() > 1.0   # tiles across the skin, not one point of it
+    fur.pelt.color_source = "COAT"
     simplified = len(evaluated(fur).vertices)
     fur.pelt.motion_droop = 0.3   # motion keeps its state per vertex of the whole surface
     assert "Pelt Simplify" not in fur.modifiers and "Pelt Motion" in fur.modifiers
