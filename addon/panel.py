@@ -112,7 +112,7 @@ def _draw_coat(layout, coat):
         col.prop(s, "cull_margin")
     row = col.row()
     row.prop(s, "skin_simplify")
-    if s.skin_simplify and S.motion_parts(s):
+    if S.skin_level(s) != s.skin_simplify:   # off while the fur moves
         row.active = False
         col.label(text="Simplify Skin is off while the fur moves", icon="INFO")
     col.separator()

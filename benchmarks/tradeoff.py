@@ -392,26 +392,27 @@ def skin_levels(pelt, size, samples, out):
     fur.hide_render = True
     body = render(scene, size, 1, "CYCLES")[0][..., 3] > 0.5   # the bare skin
     fur.hide_render = False
-    rows, whole = [], None
-    for level in SKIN_LEVELS:
-        fur.pelt.skin_simplify = level
+    rows, whole = [], []
+
+    def row(label):
+        """The coat as it stands against the whole skin's (the first row's): one table row."""
         _, n = evaluate(fur, repeat=1)
         img, _first, later = shoot(scene, size, samples, EEVEE, twice=True)
-        keep(img, "suzanne", f"simplify {level}")
-        if whole is None:
-            whole = (img, n, later)
+        keep(img, "suzanne", label)
+        if not whole:
+            whole.extend((img, n, later))
         ssim, colour, iou = compare(img, whole[0], body)
-        rows.append((level, f"{n:,}", f"{n / whole[1]:.0%}", f"{later / whole[2]:.2f}×", f"{ssim:.3f}", f"{iou:.3f}", f"{colour:.3f}"))
-        print(f"simplify {level}: {n:,} vertices, render {later:.1f} s, SSIM {ssim:.3f}, fringe IoU {iou:.3f}", flush=True)
+        print(f"{label}: {n:,} vertices, render {later:.1f} s, SSIM {ssim:.3f}, fringe IoU {iou:.3f}", flush=True)
+        return f"{n:,}", f"{n / whole[1]:.0%}", f"{later / whole[2]:.2f}×", f"{ssim:.3f}", f"{iou:.3f}", f"{colour:.3f}"
+
+    for level in SKIN_LEVELS:
+        fur.pelt.skin_simplify = level
+        rows.append((level, *row(f"simplify {level}")))
     # the floor of these figures: the whole skin's coat from other strands (seed 1) against seed 0's
     fur.pelt.skin_simplify = 0
     fur.pelt.seed = 1
     pelt.addon.live.flush()
-    _, n = evaluate(fur, repeat=1)
-    img, _first, later = shoot(scene, size, samples, EEVEE, twice=True)
-    ssim, colour, iou = compare(img, whole[0], body)
-    rows.append(("0, seed 1 (other strands)", f"{n:,}", f"{n / whole[1]:.0%}", f"{later / whole[2]:.2f}×", f"{ssim:.3f}",
-                 f"{iou:.3f}", f"{colour:.3f}"))
+    rows.append(("0, seed 1 (other strands)", *row("seed 1")))
     report.line(f"Suzanne subdivided {SKIN_MESH_LEVEL} times ({len(head.data.vertices):,} vertices), smooth, its camera 4 units "
                 f"away, a sun; the default coat at {size} px, EEVEE {samples} samples (the later of two renders), each Simplify "
                 f"Skin level against the whole skin's coat (level 0): SSIM of luminance downsampled 2×, the fringe IoU "

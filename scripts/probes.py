@@ -690,7 +690,7 @@ PROBES = [
           "            mod.show_viewport = True", "            pass",
           ("tests/test_skin_simplify.py::test_the_shot_is_measured_on_the_whole_skin_and_the_skin_simplified_again",)),
     Probe("Bake Fur to Mesh keeps Simplify Skin's modifiers", "addon/coat/baking.py",
-          "        if fur.modifiers.get(name) is not None:", "        if False:",
+          "    sync.drop_skin(fur)   # Simplify Skin's modifiers would fetch the surface over the baked coat", "    pass",
           ("tests/test_skin_simplify.py::test_bake_fur_to_mesh_keeps_the_simplified_coat_and_drops_its_modifiers",)),
     Probe("fins' u taken along the unnormalised edge", "addon/geometry/core.py",
           '    along = t.vmath("SCALE", t.vmath("NORMALIZE", along), scale=t.math("DIVIDE", 1.0, I["Tile Size"]))',

@@ -18,7 +18,7 @@ from .. import compat
 from .. import settings as S
 from .. import attributes as A
 from . import world
-from .nodetree import Tree, add_driver, interface, rebuilds
+from .nodetree import Tree, add_driver, interface, rebuilds, tagged_group
 
 SHADING_NAME = "Pelt Fur Shading"
 SHADING_VERSION = 19
@@ -29,7 +29,7 @@ _EPS = 1e-6
 
 
 def find_shading():
-    return next((g for g in bpy.data.node_groups if g.bl_idname == "ShaderNodeTree" and SHADING_TAG in g), None)
+    return tagged_group(SHADING_TAG, "ShaderNodeTree")
 
 
 def shading_group():

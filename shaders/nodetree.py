@@ -98,6 +98,12 @@ class Tree:
         return n.outputs[out]
 
 
+def tagged_group(tag: str, kind: str = "GeometryNodeTree"):
+    """The file's node group of ``kind`` that carries the ID property ``tag`` (found by its tag, so a
+    renamed group is still found), or None."""
+    return next((g for g in bpy.data.node_groups if g.bl_idname == kind and tag in g), None)
+
+
 def interface(tree, sockets):
     """(Re)declare a node group's interface: [(name, in_out, socket_type, props), …].
 

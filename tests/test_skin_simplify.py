@@ -42,6 +42,11 @@ def unsubdivided(skin, iterations):
     return out
 
 
+def skin_groups():
+    import bpy
+    return [g for g in bpy.data.node_groups if "pelt_skin_version" in g]
+
+
 def fin_roots(me):
     """Positions of the coat's fin vertices at the skin (height 0 on fin faces)."""
     kind = np.empty(len(me.polygons), np.int32)
@@ -57,7 +62,6 @@ def fin_roots(me):
 
 
 def test_the_coat_grows_from_the_unsubdivided_skin_and_goes_back_whole(pelt):
-    import bpy
     from furgen import coat_vertex_count
     skin = dense_surface()
     fur = furry(pelt, skin)
@@ -84,7 +88,7 @@ def test_the_coat_grows_from_the_unsubdivided_skin_and_goes_back_whole(pelt):
     fur.pelt.skin_simplify = 0
     assert [m.name for m in fur.modifiers] == ["Pelt"]
     assert len(evaluated(fur).vertices) == whole
-    assert not [g for g in bpy.data.node_groups if "pelt_skin_version" in g]
+    assert not skin_groups()
 
 
 def test_simplify_skin_keeps_the_density_mask_and_is_off_while_the_fur_moves(pelt):
@@ -126,7 +130,7 @@ def test_simplify_skin_keeps_the_density_mask_and_is_off_while_the_fur_moves(pel
 
     activate(fur)
     assert bpy.ops.pelt.remove_fur() == {"FINISHED"}
-    assert not [g for g in bpy.data.node_groups if "pelt_skin_version" in g]
+    assert not skin_groups()
 
 
 def test_the_vertex_limit_counts_the_simplified_skin(pelt):
@@ -189,4 +193,4 @@ def test_bake_fur_to_mesh_keeps_the_simplified_coat_and_drops_its_modifiers(pelt
     assert [m.name for m in fur.modifiers] == []
     baked = positions(evaluated(fur))
     assert baked.shape == simplified.shape and np.allclose(baked, simplified)
-    assert not [g for g in bpy.data.node_groups if "pelt_skin_version" in g]
+    assert not skin_groups()

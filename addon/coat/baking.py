@@ -14,7 +14,6 @@ from .. import gltf as GLTF
 from .. import images as B
 from ..geometry import inputs as GI
 from ..geometry import motion as MO
-from ..geometry import skin as SK
 from . import sync
 from .owners import BAKED, PeltError, drop_orphans, owned
 from .params import baked_slices
@@ -50,10 +49,7 @@ def bake_to_mesh(context, fur, export_ready=False, separate_fins=False):
     if motion is not None:
         fur.modifiers.remove(motion)
         sync.drop_motion_groups()
-    for name in (SK.SKIN_MODIFIER, SK.SIMPLIFY_MODIFIER):   # Simplify Skin's: they would fetch the surface again
-        if fur.modifiers.get(name) is not None:
-            fur.modifiers.remove(fur.modifiers[name])
-    sync.drop_skin_group()
+    sync.drop_skin(fur)   # Simplify Skin's modifiers would fetch the surface over the baked coat
     if A.VERTEX in mesh.attributes:
         mesh.attributes.remove(mesh.attributes[A.VERTEX])
     _swap_mesh(fur, mesh)

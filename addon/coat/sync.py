@@ -82,13 +82,10 @@ def skin(fur):
     un-subdivides it (the coat then grows from its input); neither at level 0, nor while the fur moves."""
     s = fur.pelt
     level = S.skin_level(s)
-    fetch, simplify = fur.modifiers.get(SK.SKIN_MODIFIER), fur.modifiers.get(SK.SIMPLIFY_MODIFIER)
     if level == 0:
-        for mod in (fetch, simplify):
-            if mod is not None:
-                fur.modifiers.remove(mod)
-        drop_skin_group()
+        drop_skin(fur)
         return
+    fetch, simplify = fur.modifiers.get(SK.SKIN_MODIFIER), fur.modifiers.get(SK.SIMPLIFY_MODIFIER)
     if fetch is None:
         fetch = fur.modifiers.new(SK.SKIN_MODIFIER, "NODES")
     if fetch.node_group is None or SK.SKIN_TAG not in fetch.node_group:
@@ -103,6 +100,15 @@ def skin(fur):
         at = fur.modifiers.find(mod.name)
         if at != index:
             fur.modifiers.move(at, index)
+
+
+def drop_skin(fur):
+    """Remove Simplify Skin's modifiers from ``fur`` (if it has them) and the shared group once unused."""
+    mods = [m for m in (fur.modifiers.get(SK.SKIN_MODIFIER), fur.modifiers.get(SK.SIMPLIFY_MODIFIER)) if m is not None]
+    for mod in mods:
+        fur.modifiers.remove(mod)
+    if mods:
+        drop_skin_group()
 
 
 def drop_skin_group():

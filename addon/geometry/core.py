@@ -7,7 +7,7 @@ from __future__ import annotations
 import bpy
 
 from ... import attributes as A
-from ...shaders.nodetree import Tree
+from ...shaders.nodetree import Tree, tagged_group
 from . import cache, inputs as GI
 from .nodes import delete, named, on_domain, remove, sample, store, switch, xy
 
@@ -24,7 +24,7 @@ CORE_OUTPUTS = [("Skin", "OUTPUT", "NodeSocketGeometry", {}), ("Fins", "OUTPUT",
 
 def find_core():
     """The file's core group, found by its tag (a renamed core is still found)."""
-    return next((g for g in bpy.data.node_groups if g.bl_idname == "GeometryNodeTree" and CORE_TAG in g), None)
+    return tagged_group(CORE_TAG)
 
 
 # what builds the core group: a change to any of them rebuilds the cached copy

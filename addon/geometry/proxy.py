@@ -6,6 +6,7 @@ from __future__ import annotations
 import bpy
 
 from ... import attributes as A
+from ...shaders.nodetree import tagged_group
 from .core import around_core
 from .nodes import named
 
@@ -17,7 +18,7 @@ PROXY_INPUTS = [("Material", "INPUT", "NodeSocketMaterial", {"description": "The
 
 
 def find_proxy_group():
-    return next((g for g in bpy.data.node_groups if g.bl_idname == "GeometryNodeTree" and PROXY_TAG in g), None)
+    return tagged_group(PROXY_TAG)
 
 
 def proxy_group():

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import bpy
 
-from ...shaders.nodetree import Tree, interface
+from ...shaders.nodetree import Tree, interface, tagged_group
 
 SKIN_NAME = "Pelt Skin"
 SKIN_TAG = "pelt_skin_version"
@@ -17,7 +17,7 @@ SIMPLIFY_MODIFIER = "Pelt Simplify"   # its second: Decimate, Un-Subdivide
 
 
 def find_skin_group():
-    return next((g for g in bpy.data.node_groups if g.bl_idname == "GeometryNodeTree" and SKIN_TAG in g), None)
+    return tagged_group(SKIN_TAG)
 
 
 def skin_group():
