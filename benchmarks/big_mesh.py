@@ -8,7 +8,7 @@ of R). Memory is
 the process's peak resident size, less what it held before Add Fur, per vertex of the evaluated coat;
 Blender's Array modifier making as many vertices from the same mesh is measured the same way in a
 process of its own. Then the same Add Fur with Simplify Skin N (a coat that models only what a camera
-this far needs: the skin's edges are about 2 px at 1920 px), in a process of its own. Goals (issue 28):
+this far needs: the skin's edges are far smaller on screen than the fur), in a process of its own. Goals (issue 28):
 at most 8 s and a peak of at most 2.5 GB.
 """
 
