@@ -131,10 +131,12 @@ def _write_group(surface, name, weights):
             group.add(chunk.tolist(), float(level) / WEIGHT_STEPS, "REPLACE")
 
 
-def fur_from_curves(context, obj, *, preset="bear", vertex_limit=life.DEFAULT_VERTEX_LIMIT, progress=None):
+def fur_from_curves(context, obj, *, preset="bear", vertex_limit=life.DEFAULT_VERTEX_LIMIT,
+                    vertex_budget=life.DEFAULT_VERTEX_BUDGET, progress=None):
     """Make or update the coat of the surface ``obj`` is bound to so that it matches the groom: the
     surface gets the density mask, length map, comb map (and colour) as attributes, the coat the density,
-    height, tilt, azimuth, length, thickness and curl. Returns (coat, measurement)."""
+    height, tilt, azimuth, length, thickness and curl; a new coat's skin simplified to fit
+    ``vertex_budget`` as Add Fur's. Returns (coat, measurement)."""
     surface, uv_map, mesh, groom = read(context, obj)
     fur = coat_of(surface)
     active = surface.data.uv_layers.active
@@ -150,6 +152,8 @@ def fur_from_curves(context, obj, *, preset="bear", vertex_limit=life.DEFAULT_VE
     maps = {"uv_map": coat_uv_name, "density_mask": A.DENSITY_GROUP, "length_map": A.LENGTH_GROUP}
     try:   # every check before anything changes
         if fur is None:
+            maps["skin_simplify"] = life.budget_skin_level(surface, preset=preset, overrides={**settings, **maps},
+                                                           budget=vertex_budget)
             life.plan(surface, preset=preset, overrides={**settings, **maps}, vertex_limit=vertex_limit)
         else:
             check_texture_memory(params_of(fur.pelt).replace(**settings))

@@ -11,6 +11,7 @@ from bpy_extras.io_utils import ExportHelper
 
 from .. import attributes as A
 from .. import furgen
+from .. import settings as S
 from ..settings import FUR_SHADOWS
 from ..shaders import materials as M
 from . import curves as CV
@@ -18,7 +19,7 @@ from . import groom as GR
 from . import live
 from . import presets as P
 from .coat import baking, build, life, shot, textures
-from .coat.owners import PeltError, active_coat, coats, is_coat, quiet
+from .coat.owners import PeltError, active_coat, coat_of, coats, is_coat, quiet
 from .coat.params import params_of
 from .package import ROOT_PACKAGE
 from .props import preset_items
@@ -64,8 +65,9 @@ class PELT_OT_add_fur(bpy.types.Operator):
     fur_shadows: EnumProperty(name="Fur Shadows", items=FUR_SHADOWS, default="PROXY", description="What casts the coat's shadows")
     camera_culling: BoolProperty(name="Camera Culling", default=False, description="No fur where the scene camera cannot see it (adaptive mode only)")
     seed: IntProperty(name="Seed", default=0, min=0)
-    skin_simplify: IntProperty(name="Simplify Skin", default=0, min=0, max=6,
-                               description="Grow from the skin un-subdivided this many times (each about halves its vertices)")
+    skin_simplify: IntProperty(name="Simplify Skin", default=0, min=0, max=S.BY_KEY["skin_simplify"].limits["max"],
+                               description="Grow from the skin un-subdivided this many times, each about halving its vertices "
+                                           "(unset: a new coat's fits the Vertex Budget preference; a coat keeps its own)")
 
     @classmethod
     def poll(cls, context):
@@ -81,30 +83,35 @@ class PELT_OT_add_fur(bpy.types.Operator):
 
     def run(self, context, defer):
         overrides = {"auto_shells": self.auto_shells, "fins": self.fins, "silhouette_fins": self.silhouette_fins,
-                     "fur_shadows": self.fur_shadows, "camera_culling": self.camera_culling, "seed": self.seed,
-                     "skin_simplify": self.skin_simplify}
+                     "fur_shadows": self.fur_shadows, "camera_culling": self.camera_culling, "seed": self.seed}
         for key in ("shells", "max_shells", "height", "resolution", "density"):
             value = getattr(self, key)
             if value:
                 overrides["max_height" if key == "height" else key] = value
         prefs = _prefs(context)
         limit = prefs.vertex_limit if prefs else life.DEFAULT_VERTEX_LIMIT
+        budget = prefs.vertex_budget if prefs else life.DEFAULT_VERTEX_BUDGET
         surfaces = _surfaces(context)
         if not surfaces:
             self.report({"ERROR"}, "Pelt: select a mesh object to grow fur on")
             return {"CANCELLED"}
+        each, fitted = {}, []
         for surface in surfaces:   # every check first: one bad mesh changes nothing anywhere
             try:
-                life.plan(surface, preset=self.preset, overrides=overrides, vertex_limit=limit)
+                level, budgeted = self.skin_level(surface, overrides, budget)
+                each[surface.name] = dict(overrides, skin_simplify=level)
+                life.plan(surface, preset=self.preset, overrides=each[surface.name], vertex_limit=limit)
             except PeltError as e:
                 self.report({"ERROR"}, f"Pelt: {e}")
                 return {"CANCELLED"}
+            if budgeted and level:
+                fitted.append(f"'{surface.name}' Simplify Skin {level}")
         made = []
         try:
             with _Progress(context) as step:
                 for i, surface in enumerate(surfaces):
                     part = (lambda v, i=i: step((i + v) / len(surfaces)))
-                    made.append(life.create(context, surface, preset=self.preset, overrides=overrides, vertex_limit=limit,
+                    made.append(life.create(context, surface, preset=self.preset, overrides=each[surface.name], vertex_limit=limit,
                                             progress=part, build=not defer))
                     if defer:
                         live.request(made[-1], delay=0.0)
@@ -112,11 +119,23 @@ class PELT_OT_add_fur(bpy.types.Operator):
             self.report({"ERROR"}, f"Pelt: {e} (on '{surface.name}')")
             return {"FINISHED"} if made else {"CANCELLED"}
         names = ", ".join(f"'{f.name}'" for f in made)
+        if fitted:
+            self.report({"INFO"}, f"Pelt: {', '.join(fitted)}, to fit the Vertex Budget of {budget:,} (Preferences)")
         if defer:
             self.report({"INFO"}, f"Pelt: {names}: baking the textures in steps")
         else:
             self.report({"INFO"}, f"Pelt: {names}, textures {sum(f.pelt.texture_bytes for f in made) / 2**20:.1f} MiB")
         return {"FINISHED"}
+
+    def skin_level(self, surface, overrides, budget):
+        """Simplify Skin, and whether the budget chose it: the level asked for; else a coat's own; else
+        the least that fits the budget."""
+        if self.properties.is_property_set("skin_simplify"):
+            return self.skin_simplify, False
+        fur = coat_of(surface)
+        if fur is not None:
+            return fur.pelt.skin_simplify, False
+        return life.budget_skin_level(surface, preset=self.preset, overrides=overrides, budget=budget), True
 
 
 def _surfaces(context):
@@ -504,7 +523,8 @@ class PELT_OT_fur_from_curves(bpy.types.Operator):
             with _Progress(context) as step:
                 prefs = _prefs(context)
                 fur, result = GR.fur_from_curves(context, context.active_object, preset=self.preset, progress=step,
-                                                 vertex_limit=prefs.vertex_limit if prefs else life.DEFAULT_VERTEX_LIMIT)
+                                                 vertex_limit=prefs.vertex_limit if prefs else life.DEFAULT_VERTEX_LIMIT,
+                                                 vertex_budget=prefs.vertex_budget if prefs else life.DEFAULT_VERTEX_BUDGET)
         except ValueError as e:
             self.report({"ERROR"}, f"Pelt: {e}")
             return {"CANCELLED"}

@@ -17,6 +17,7 @@ from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProp
 from .. import furgen
 from .. import settings as S
 from . import changes, strand_props
+from .coat.life import DEFAULT_VERTEX_BUDGET, DEFAULT_VERTEX_LIMIT
 from .coat.owners import listening
 from .package import ROOT_PACKAGE
 
@@ -131,11 +132,15 @@ PELT_PG_fur.__annotations__.update(strand_props.annotations())
 
 class PELT_AP_preferences(bpy.types.AddonPreferences):
     bl_idname = ROOT_PACKAGE
-    vertex_limit: IntProperty(name="Vertex Limit", default=20_000_000, min=1000,
+    vertex_limit: IntProperty(name="Vertex Limit", default=DEFAULT_VERTEX_LIMIT, min=1000,
                               description="Refuse coats whose evaluated mesh would exceed this many vertices")
+    vertex_budget: IntProperty(name="Vertex Budget", default=DEFAULT_VERTEX_BUDGET, min=0,
+                               description="Add Fur simplifies a new coat's skin (Simplify Skin) until its coat fits this "
+                                           "many vertices, unless told a level (0 = never)")
 
     def draw(self, _context):
         self.layout.prop(self, "vertex_limit")
+        self.layout.prop(self, "vertex_budget")
 
 
 CLASSES = (PELT_PG_image_ref, PELT_PG_material_ref, *strand_props.CLASSES, PELT_PG_fur, PELT_AP_preferences)

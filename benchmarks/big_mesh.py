@@ -1,15 +1,17 @@
 """Add Fur on a production-size mesh: its time, the coat's size and the process's peak memory.
 
-    .venv/bin/python -m benchmarks.big_mesh [--level L] [--simplify N] [--runs R] [--out DIR]
+    .venv/bin/python -m benchmarks.big_mesh [--level L] [--runs R] [--out DIR]
 
 Suzanne subdivided (level 5: 504,482 vertices, applied), smooth, with a camera 4 units in front of it;
 Add Fur at its defaults, as a script calls it (the whole bake at once), in a fresh process (the median
-of R). Memory is
-the process's peak resident size, less what it held before Add Fur, per vertex of the evaluated coat;
-Blender's Array modifier making as many vertices from the same mesh is measured the same way in a
-process of its own. Then the same Add Fur with Simplify Skin N (a coat that models only what a camera
-this far needs: the skin's edges are far smaller on screen than the fur), in a process of its own. Goals (issue 28):
-at most 8 s and a peak of at most 2.5 GB.
+of R). At its defaults Add Fur simplifies a new coat's skin until the coat fits the Vertex Budget
+preference (a coat that models only what a camera this far needs: the skin's edges are far smaller on
+screen than the fur). Then the same Add Fur on the whole skin (``skin_simplify=0``), in processes of
+their own. Memory is the process's peak resident size, less what it held before Add Fur, per vertex
+of the evaluated coat; Blender's Array modifier making as many vertices as the whole skin's coat from
+the same mesh is measured the same way in a process of its own. One level less than the budget's is
+measured too, to show where the budget sits. Goals (issue 28): at most 8 s and a peak of at most
+2.5 GB.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import time
 from pathlib import Path
 
 GOAL_SECONDS, GOAL_PEAK_GB = 8.0, 2.5
-SIMPLIFY = 2   # the second coat's Simplify Skin
+DEFAULTS = -1   # the child's --simplify for Add Fur without a Simplify Skin level (the budget picks it)
 
 
 def peak_bytes() -> int:
@@ -48,8 +50,9 @@ def stage(level):
     return head
 
 
-def child(mode, level, count, simplify=0):
+def child(mode, level, count, simplify=DEFAULTS):
     """One measurement in this process: JSON on stdout."""
+    budget = None
     if mode == "coat":
         from devtools.blender import install
         install()
@@ -59,8 +62,11 @@ def child(mode, level, count, simplify=0):
     before = peak_bytes()
     t = time.perf_counter()
     if mode == "coat":
-        assert bpy.ops.pelt.add_fur(skin_simplify=simplify) == {"FINISHED"}
+        assert bpy.ops.pelt.add_fur(**({} if simplify == DEFAULTS else {"skin_simplify": simplify})) == {"FINISHED"}
         obj = bpy.data.objects[f"{head.name} Fur"]
+        simplify = obj.pelt.skin_simplify
+        budget = next(a.preferences.vertex_budget for a in bpy.context.preferences.addons
+                      if a.preferences is not None and hasattr(a.preferences, "vertex_budget"))
     else:
         obj = head
         array = head.modifiers.new("Array", "ARRAY")
@@ -70,7 +76,7 @@ def child(mode, level, count, simplify=0):
     vertices = len(me.vertices)
     seconds = time.perf_counter() - t
     print(json.dumps({"seconds": seconds, "vertices": vertices, "skin": len(head.data.vertices),
-                      "peak": peak_bytes(), "before": before, "mesh_bytes": mesh_bytes(me)}))
+                      "peak": peak_bytes(), "before": before, "mesh_bytes": mesh_bytes(me), "simplify": simplify, "budget": budget}))
 
 
 ITEM_BYTES = {"FLOAT": 4, "INT": 4, "BOOLEAN": 1, "INT8": 1, "FLOAT2": 8, "INT32_2D": 8, "INT16_2D": 4, "INT8_2D": 2,
@@ -83,7 +89,7 @@ def mesh_bytes(me) -> int:
     return sum(size[a.domain] * ITEM_BYTES[a.data_type] for a in me.attributes) + 4 * (len(me.polygons) + 1)
 
 
-def run(mode, level, count=0, simplify=0):
+def run(mode, level, count=0, simplify=DEFAULTS):
     out = subprocess.run([sys.executable, "-m", "benchmarks.big_mesh", "--child", mode, "--level", str(level),
                           "--count", str(count), "--simplify", str(simplify)], check=True, capture_output=True, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
@@ -107,7 +113,7 @@ def main(argv=None):
     ap.add_argument("--child", choices=("coat", "array"), help=argparse.SUPPRESS)
     ap.add_argument("--count", type=int, default=0, help=argparse.SUPPRESS)
     ap.add_argument("--runs", type=int, default=3, help="fresh processes per coat; the median one is reported")
-    ap.add_argument("--simplify", type=int, default=SIMPLIFY, help=f"the second coat's Simplify Skin (default {SIMPLIFY})")
+    ap.add_argument("--simplify", type=int, default=DEFAULTS, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
         child(args.child, args.level, args.count, args.simplify)
@@ -116,29 +122,36 @@ def main(argv=None):
     import bpy  # noqa: F401  (the report names the Blender line its children measure with)
     report = Report("big_mesh", command_line("benchmarks.big_mesh", argv if argv is not None else sys.argv[1:]), args.out)
     coat = median_run(args.runs, "coat", args.level)
-    simplified = median_run(args.runs, "coat", args.level, simplify=args.simplify)
-    copies = max(1, round(coat["vertices"] / coat["skin"]))
+    less = median_run(args.runs, "coat", args.level, simplify=coat["simplify"] - 1) if coat["simplify"] > 1 else None
+    whole = median_run(args.runs, "coat", args.level, simplify=0)
+    copies = max(1, round(whole["vertices"] / whole["skin"]))
     array = run("array", args.level, copies)
-    grown = coat["peak"] - coat["before"]
-    per_coat = grown / coat["vertices"]
-    per_array = (array["peak"] - array["before"]) / array["vertices"]
-    met = coat["seconds"] <= GOAL_SECONDS and coat["peak"] <= GOAL_PEAK_GB * 1e9
-    met_simplified = simplified["seconds"] <= GOAL_SECONDS and simplified["peak"] <= GOAL_PEAK_GB * 1e9
+
+    def met(r):
+        return "met" if r["seconds"] <= GOAL_SECONDS and r["peak"] <= GOAL_PEAK_GB * 1e9 else "missed"
+
+    def per_vertex(r):
+        return (r["peak"] - r["before"]) / max(r["vertices"], 1)
+
     report.line(f"Suzanne subdivided to {coat['skin']:,} vertices, a camera 4 units in front of it; Add Fur at its defaults "
-                f"in a fresh process (the median of {args.runs}: {spread(coat)}): **{coat['seconds']:.1f} s**, "
-                f"{coat['vertices']:,} coat vertices, the process's peak "
-                f"resident memory **{coat['peak'] / 1e9:.2f} GB** ({grown / 1e9:.2f} GB more than before Add Fur: "
-                f"{per_coat:.0f} B a coat vertex, of which the evaluated coat's attributes hold "
-                f"{coat['mesh_bytes'] / coat['vertices']:.0f} B). Blender's Array modifier making {array['vertices']:,} vertices "
-                f"({copies} copies) from the same mesh: {array['seconds']:.1f} s, {per_array:.0f} B a vertex "
-                f"({array['mesh_bytes'] / array['vertices']:.0f} B in its attributes). Goals: at "
-                f"most {GOAL_SECONDS:g} s and {GOAL_PEAK_GB:g} GB: **{'met' if met else 'missed'}**.")
+                f"in a fresh process (the median of {args.runs}: {spread(coat)}), which the Vertex Budget "
+                f"({coat['budget']:,} vertices) gives Simplify Skin {coat['simplify']}: **{coat['seconds']:.1f} s**, "
+                f"{coat['vertices']:,} coat vertices, the process's peak resident memory **{coat['peak'] / 1e9:.2f} GB** "
+                f"({per_vertex(coat):.0f} B a coat vertex). Goals: at most {GOAL_SECONDS:g} s and {GOAL_PEAK_GB:g} GB: "
+                f"**{met(coat)}**. The look Simplify Skin costs: `python -m benchmarks.tradeoff --skin`.")
+    if less is not None:
+        report.line()
+        report.line(f"One level less, Simplify Skin {less['simplify']} ({spread(less)}): **{less['seconds']:.1f} s**, "
+                    f"{less['vertices']:,} coat vertices, peak **{less['peak'] / 1e9:.2f} GB** ({per_vertex(less):.0f} B a "
+                    f"coat vertex). Goals: **{met(less)}**.")
     report.line()
-    report.line(f"The same with Simplify Skin {args.simplify} (Add Fur's setting; the look it costs: "
-                f"`python -m benchmarks.tradeoff --skin`; {spread(simplified)}): **{simplified['seconds']:.1f} s**, {simplified['vertices']:,} coat "
-                f"vertices, peak **{simplified['peak'] / 1e9:.2f} GB** "
-                f"({(simplified['peak'] - simplified['before']) / max(simplified['vertices'], 1):.0f} B a coat vertex). "
-                f"Goals: **{'met' if met_simplified else 'missed'}**.")
+    report.line(f"The same on the whole skin (`add_fur(skin_simplify=0)`; {spread(whole)}): **{whole['seconds']:.1f} s**, "
+                f"{whole['vertices']:,} coat vertices, peak **{whole['peak'] / 1e9:.2f} GB** "
+                f"({(whole['peak'] - whole['before']) / 1e9:.2f} GB more than before Add Fur: {per_vertex(whole):.0f} B a coat "
+                f"vertex, of which the evaluated coat's attributes hold {whole['mesh_bytes'] / whole['vertices']:.0f} B). "
+                f"Blender's Array modifier making {array['vertices']:,} vertices ({copies} copies) from the same mesh: "
+                f"{array['seconds']:.1f} s, {per_vertex(array):.0f} B a vertex "
+                f"({array['mesh_bytes'] / array['vertices']:.0f} B in its attributes). Goals: **{met(whole)}**.")
     report.write()
     return 0
 

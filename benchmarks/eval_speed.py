@@ -66,7 +66,8 @@ def main(argv=None):
     bpy.ops.mesh.primitive_uv_sphere_add(segments=args.segments, ring_count=args.segments * 5 // 8)
     sphere = bpy.context.active_object
     bpy.ops.object.shade_smooth()
-    assert bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=64, auto_shells=False) == {"FINISHED"}   # 64 slices: both counts drawable
+    assert bpy.ops.pelt.add_fur(preset="bear", resolution=64, shells=64, auto_shells=False,
+                                skin_simplify=0) == {"FINISHED"}   # 64 slices: both counts drawable; the whole skin
     fur = bpy.data.objects[f"{sphere.name} Fur"]
     arr = bpy.data.objects.new("Arrayed", sphere.data.copy())
     bpy.context.collection.objects.link(arr)

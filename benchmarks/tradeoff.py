@@ -386,7 +386,7 @@ def skin_levels(pelt, size, samples, out):
     sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
     scene.collection.objects.link(sun)
     sun.rotation_euler = (math.radians(50), 0.0, math.radians(30))
-    assert bpy.ops.pelt.add_fur() == {"FINISHED"}
+    assert bpy.ops.pelt.add_fur(skin_simplify=0) == {"FINISHED"}   # the whole skin, whatever the Vertex Budget
     fur = bpy.data.objects[f"{head.name} Fur"]
     fur.pelt.stable_mode = "OFF"
     fur.hide_render = True

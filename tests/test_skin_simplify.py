@@ -194,3 +194,51 @@ def test_bake_fur_to_mesh_keeps_the_simplified_coat_and_drops_its_modifiers(pelt
     baked = positions(evaluated(fur))
     assert baked.shape == simplified.shape and np.allclose(baked, simplified)
     assert not skin_groups()
+
+
+def budget_preferences(pelt):
+    import bpy
+    return bpy.context.preferences.addons[pelt.__name__].preferences
+
+
+def test_add_fur_simplifies_a_new_coat_until_it_fits_the_vertex_budget(pelt):
+    """The Vertex Budget preference: the fewest un-subdivisions whose estimate fits, reported; a level
+    asked for wins; a coat Add Fur runs on again keeps its own; 0 turns the budget off."""
+    import bpy
+    from furgen import coat_vertex_count
+    skin = dense_surface(3)
+    whole = coat_vertex_count(len(skin.data.vertices), len(skin.data.edges), SHELLS, True)
+    prefs = budget_preferences(pelt)
+    prefs.vertex_budget = whole // 3   # level 1 (about half) is over it, level 2 (a quarter) fits
+    fur = furry(pelt, skin)
+    assert fur.pelt.skin_simplify == 2
+    assert len(evaluated(fur).vertices) == coat_vertex_count(len(unsubdivided(skin, 2)[0]), 0, SHELLS, True)
+    fur.pelt.skin_simplify = 1   # the artist's choice stays when Add Fur runs on the coat again
+    furry(pelt, skin)
+    assert fur.pelt.skin_simplify == 1
+    activate(skin)
+    assert bpy.ops.pelt.remove_fur() == {"FINISHED"}
+    assert furry(pelt, skin, skin_simplify=0).pelt.skin_simplify == 0   # asked for: the budget is not consulted
+    bpy.ops.pelt.remove_fur()
+    prefs.vertex_budget = 0
+    assert furry(pelt, skin).pelt.skin_simplify == 0
+    bpy.ops.pelt.remove_fur()
+    prefs.vertex_budget = whole   # it fits whole: the default mesh sizes never simplify
+    assert furry(pelt, skin).pelt.skin_simplify == 0
+
+
+def test_the_budget_level_is_the_least_that_fits(pelt):
+    from furgen import coat_vertex_count
+    skin = dense_surface(3)
+    life = pelt.addon.coat.life
+    overrides = {"shells": SHELLS, "auto_shells": False}
+    v = len(skin.data.vertices)
+    estimates = [coat_vertex_count(-(-v // 2 ** k), 0, SHELLS, True) for k in range(7)]
+    for level in range(4):
+        assert life.budget_skin_level(skin, overrides=overrides, budget=estimates[level]) == level
+        assert life.budget_skin_level(skin, overrides=overrides, budget=estimates[level] - 1) == level + 1
+    assert life.budget_skin_level(skin, overrides=overrides, budget=1) == 6   # the deepest, where nothing fits
+    auto = {"max_shells": 4}   # Auto Shells: the most it may draw counts
+    assert life.budget_skin_level(skin, overrides=auto, budget=coat_vertex_count(v, 0, 4, True)) == 0
+    with pytest.raises(pelt.addon.coat.owners.PeltError, match="unknown preset"):
+        life.budget_skin_level(skin, preset="nope", overrides=overrides)

@@ -700,8 +700,10 @@ def _invoke(operator_class, **props):
     op = SimpleNamespace(**dict(settings, **props))
     reports = []
     op.report = lambda kind, text: reports.append((kind, text))
-    if hasattr(operator_class, "run"):
-        op.run = operator_class.run.__get__(op)
+    op.properties = SimpleNamespace(is_property_set=lambda name: name in props)   # given: set, as a click's redo would
+    for name, value in vars(operator_class).items():   # its own methods (run, and what run calls)
+        if callable(value) and not name.startswith("_") and name not in ("invoke", "execute", "poll"):
+            setattr(op, name, value.__get__(op))
     return operator_class.invoke(op, bpy.context, None), reports
 
 

@@ -13,6 +13,7 @@ import math
 import bpy
 
 from ... import furgen
+from ... import settings as S
 from ...shaders import materials as M
 from ..geometry.core import find_core
 from .. import strands as SP
@@ -23,6 +24,9 @@ from .owners import (PeltError, all_coats, check_surface, coat_of, drop_orphans,
 from .params import check_texture_memory, estimate, stored_params, uv_scale
 
 DEFAULT_VERTEX_LIMIT = 20_000_000
+# Add Fur simplifies a new coat's skin until its estimate fits this many vertices: between the big
+# mesh's level 2 (4.3 M, under issue 28's 2.5 GB) and its level 1 (8.6 M, over it; benchmarks/big_mesh.py)
+DEFAULT_VERTEX_BUDGET = 6_000_000
 # Add Fur's settings a caller may give besides FurGen's parameters
 OVERRIDES = ("auto_shells", "min_shells", "pixels_per_shell", "fins", "silhouette_fins", "stable_mode", "density_mask",
              "length_map", "seed", "texture_lod", "fur_shadows", "camera_culling", "cull_margin",
@@ -34,21 +38,45 @@ def plan(surface, *, preset="bear", overrides=None, vertex_limit=DEFAULT_VERTEX_
     overrides). Raises PeltError saying what is wrong."""
     check_surface(surface)
     overrides = dict(overrides or {})
-    if preset not in furgen.PRESETS:
-        raise PeltError(f"unknown preset '{preset}'; have {', '.join(sorted(furgen.PRESETS))}")
-    base = furgen.PRESETS[preset]
-    try:
-        params = base.replace(**{k: v for k, v in overrides.items() if k in furgen.SPECS})
-    except ValueError as e:
-        raise PeltError(str(e)) from None
-    auto = overrides.get("auto_shells", True)
-    worst = min(overrides.get("max_shells", params.shells), params.shells) if auto else params.shells
+    base, params = _preset_params(preset, overrides)
+    worst = _most_shells(params, overrides)
     need = estimate(surface, worst, overrides.get("fins", True), overrides.get("skin_simplify", 0))
     if need > vertex_limit:
         raise PeltError(f"this coat would have about {need:,} vertices ({worst} shells on {len(surface.data.vertices):,} "
                         f"vertices plus fins), over the limit of {vertex_limit:,}; use fewer shells or a lighter mesh")
     check_texture_memory(params)
     return base, params
+
+
+def budget_skin_level(surface, *, preset="bear", overrides=None, budget=DEFAULT_VERTEX_BUDGET) -> int:
+    """Simplify Skin for a new coat: the fewest un-subdivisions whose estimated coat (the most shells
+    it may draw, and fins) fits ``budget`` vertices, up to the setting's maximum; 0 with no budget (0).
+    Raises PeltError for an unknown preset or bad overrides, as :func:`plan` does."""
+    check_surface(surface)
+    overrides = dict(overrides or {})
+    _base, params = _preset_params(preset, overrides)
+    if budget <= 0:
+        return 0
+    worst, fins = _most_shells(params, overrides), overrides.get("fins", True)
+    deepest = S.BY_KEY["skin_simplify"].limits["max"]
+    return next((level for level in range(deepest + 1) if estimate(surface, worst, fins, level) <= budget), deepest)
+
+
+def _preset_params(preset, overrides):
+    if preset not in furgen.PRESETS:
+        raise PeltError(f"unknown preset '{preset}'; have {', '.join(sorted(furgen.PRESETS))}")
+    base = furgen.PRESETS[preset]
+    try:
+        return base, base.replace(**{k: v for k, v in overrides.items() if k in furgen.SPECS})
+    except ValueError as e:
+        raise PeltError(str(e)) from None
+
+
+def _most_shells(params, overrides) -> int:
+    """The most shells the coat may draw: Auto's cap, or the fixed count."""
+    if overrides.get("auto_shells", True):
+        return min(overrides.get("max_shells", params.shells), params.shells)
+    return params.shells
 
 
 def create(context, surface, *, preset="bear", overrides=None, vertex_limit=DEFAULT_VERTEX_LIMIT, progress=None, build=True):
