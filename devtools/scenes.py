@@ -224,7 +224,9 @@ class RenderCounts:
 def demo_bear(pelt, *flags, tree=ROOT):
     """The demo's scene built in this process (``tree``/scripts/demo.py's own functions; ``pelt`` None:
     with that tree's Pelt, built and installed by the demo): its camera, lights, ground and the rigged
-    bear with the default coat. Returns (scene, bear, fur, demo module)."""
+    bear with the default coat, as ``demo.py --as-measured`` has them (the demo's pictures then raise
+    the key and comb the coat flatter: ``demo.raise_key``, ``demo.comb_flatter``). Returns (scene,
+    bear, fur, demo module)."""
     import importlib.util
     import bpy
     spec = importlib.util.spec_from_file_location("pelt_demo", Path(tree) / "scripts" / "demo.py")

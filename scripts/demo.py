@@ -35,6 +35,9 @@ def parse(argv):
     ap.add_argument("--out", type=Path, default=ROOT / "out", help="output folder (default out/)")
     ap.add_argument("--no-fur", action="store_true", help="render the bare body (for comparisons)")
     ap.add_argument("--transparent", action="store_true", help="no ground, transparent background (for measuring coverage)")
+    ap.add_argument("--as-measured", action="store_true",
+                    help="the scene the benchmarks measure: Add Fur's default coat and the first key light, without "
+                         "the flatter comb and higher key that show the sheen")
     return ap.parse_args(argv)
 
 
@@ -246,6 +249,25 @@ def stage(args, pelt):
     r.use_motion_blur = args.motion_blur
 
 
+# What the demo's pictures add to the stage and the default coat, to show the sheen as the white paper's
+# bear does, across the head and body as it turns. Kajiya-Kay's highlight lies where the hair is square
+# to the half vector; hair standing near the normal (the preset's 22 degrees) puts it at the silhouette
+# and under the belly, where the skin is lit and seen only edge-on. Hair laid flatter along the body
+# and a higher key bring it across the chest and face.
+SHEEN_TILT = 45.0                 # degrees from the normal: the mean of the coat's per-hair tilt
+SHEEN_KEY = (25.0, 0.0, -20.0)    # the key sun's rotation in degrees: 65 degrees up, from the front right
+
+
+def raise_key():
+    import bpy
+    bpy.data.objects["Key"].rotation_euler = tuple(math.radians(a) for a in SHEEN_KEY)
+
+
+def comb_flatter(pelt, fur):
+    fur.pelt.tilt.mean = math.radians(SHEEN_TILT)
+    pelt.addon.live.flush()   # the textures and the coat follow at once (no timers in a background script)
+
+
 def main(argv=None):
     if argv is None:
         argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
@@ -259,6 +281,8 @@ def main(argv=None):
     pelt = load_pelt(out)
     bpy.ops.wm.read_homefile(use_empty=True)
     stage(args, pelt)
+    if not args.as_measured:
+        raise_key()
     bear, rig = build_bear()
     animate_head(rig, args.frames, stop_half_way=args.motion)
     scene = bpy.context.scene
@@ -277,6 +301,8 @@ def main(argv=None):
             return 1
         fur = bpy.data.objects["Bear Fur"]
         fur.visible_shadow = False   # fur shadows cost minutes on a software renderer
+        if not args.as_measured:
+            comb_flatter(pelt, fur)
         if args.motion:
             fur.pelt.motion_inertia, fur.pelt.motion_spring, fur.pelt.motion_damping = 1.0, 1.5, 0.25
             bpy.ops.wm.save_as_mainfile(filepath=str(out / "bear.blend"))   # the bake is packed into the saved file

@@ -93,3 +93,50 @@ def test_a_farm_renders_the_packed_bear_without_pelt(head_turn, tmp_path):
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert np.abs(load(again) - load(head_turn / "bear_0002.png")).mean() < 0.01
+
+
+def _eroded(mask, r):
+    out = mask.copy()
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            out &= np.roll(np.roll(mask, dy, 0), dx, 1)
+    return out
+
+
+@pytest.mark.render
+def test_the_demo_shows_the_sheen_across_the_head_and_body_as_the_head_turns(blender):
+    # Issue 24: the sheen (Sheen 0.6 minus 0, identical samples, linear light) reads across the body,
+    # not only at the rim, and moves on the head as it turns. The demo's own scene: its stage with the
+    # key raised and the coat combed flatter. Measured at 96 px: the benchmarks' scene (--as-measured)
+    # has 14-15 % of the fur's light in the sheen, 14-15 % of that inside the rim; this one 49-50 %,
+    # 47-51 % inside. The flatter comb alone puts the band low on the body (its sheen's height on the
+    # body 0.38-0.41, 0 the feet, 1 the head's top); the raised key brings it across the middle (0.47).
+    import bpy
+    from devtools import scenes
+    scene, _bear, fur, demo = scenes.demo_bear(blender, "--frames", "2")
+    demo.raise_key()
+    demo.comb_flatter(blender, fur)
+    scene.render.film_transparent = True
+    bpy.data.objects["Ground"].hide_render = True
+    fur.visible_shadow = False
+    sheens, bodies = [], []
+    for frame in (1, 2):   # the head turned one way, then the other
+        scene.frame_set(frame)
+        lit = {}
+        for strength in (0.6, 0.0):
+            fur.pelt.sheen_strength = strength
+            lit[strength] = scenes.render(scene, 96, 4, scenes.eevee())[0]
+        sheen = np.clip((lit[0.6] - lit[0.0])[..., :3].mean(-1), 0.0, None)
+        body = lit[0.6][..., 3] > 0.5
+        inner = _eroded(body, 3)   # 3 px inside the silhouette: the body, not its rim
+        share = sheen[body].sum() / lit[0.6][..., :3].mean(-1)[body].sum()
+        inside = sheen[inner].sum() / sheen[body].sum()
+        rows = np.flatnonzero(body.any(axis=1))
+        height = ((np.nonzero(body)[0] * sheen[body]).sum() / sheen[body].sum() - rows[0]) / (rows[-1] - rows[0])
+        assert share > 0.3 and inside > 0.35 and height > 0.44, (frame, share, inside, height)
+        sheens.append(sheen)
+        bodies.append(body)
+    rows = np.flatnonzero(bodies[0].any(axis=1))
+    head = slice(rows[-len(rows) // 3], rows[-1] + 1)   # row 0 at the bottom: the head is the top third
+    a, b = sheens[0][head], sheens[1][head]
+    assert np.abs(a - b).sum() > 0.4 * (a + b).sum(), "the sheen on the head follows it as it turns"
