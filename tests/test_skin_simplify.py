@@ -174,7 +174,17 @@ def test_the_shot_is_measured_on_the_whole_skin_and_the_skin_simplified_again(pe
     assert bpy.ops.pelt.add_fur(preset="bear", resolution=32, skin_simplify=1) == {"FINISHED"}
     fur = pelt.addon.coat.owners.coat_of(skin)
     simplified = len(evaluated(fur).vertices)
-    whole_count = pelt.addon.coat.shot.scan_shot(scene, [fur])[fur.name]
+    decimating = []   # the Decimate's state on each frame the scan steps to (its last: the frame put back)
+
+    def record(_scene, *_args):
+        decimating.append(fur.modifiers["Pelt Simplify"].show_viewport)
+
+    bpy.app.handlers.frame_change_post.append(record)
+    try:
+        whole_count = pelt.addon.coat.shot.scan_shot(scene, [fur])[fur.name]
+    finally:
+        bpy.app.handlers.frame_change_post.remove(record)
+    assert len(decimating) >= 2 and not any(decimating[:-1]), decimating
     fur.pelt.skin_simplify = 0
     assert pelt.addon.coat.shot.scan_shot(scene, [fur])[fur.name] == whole_count > 0
     fur.pelt.skin_simplify = 1

@@ -578,8 +578,8 @@ class _Layout:
     def menu(self, name, **_k):
         self.seen.append(f"menu:{name}")
 
-    def label(self, *_a, **_k):
-        pass
+    def label(self, *_a, text="", **_k):
+        self.seen.append(f"label:{text}")
 
     def separator(self, *_a, **_k):
         pass
@@ -594,6 +594,18 @@ def _drawn(panel, fur, context=None):
     for draw in (panel._draw_coat, panel._draw_strands, panel._draw_look, panel._draw_motion):
         draw(_Layout(seen), fur)
     return seen
+
+
+def test_the_panel_says_simplify_skin_is_off_while_the_fur_moves(blender):
+    panel = blender.addon.panel
+    fur = add_fur(sphere(8, 4))
+    note = "label:Simplify Skin is off while the fur moves"
+    fur.pelt.skin_simplify = 1
+    assert note not in _drawn(panel, fur)
+    fur.pelt.motion_droop = 0.3
+    assert note in _drawn(panel, fur)
+    fur.pelt.skin_simplify = 0   # nothing to say: it is not asked for
+    assert note not in _drawn(panel, fur)
 
 
 def test_the_panel_shows_every_setting_and_only_the_fields_a_mode_needs(blender):
