@@ -719,6 +719,18 @@ def _invoke(operator_class, **props):
     return operator_class.invoke(op, bpy.context, None), reports
 
 
+def test_add_fur_says_when_the_vertex_budget_simplified_a_skin(blender):
+    import bpy
+    ops = blender.addon.operators
+    s = sphere(32, 16, name="Dense")
+    bpy.context.preferences.addons[blender.__name__].preferences.vertex_budget = 5 * len(s.data.vertices)
+    activate(s)
+    result, reports = _invoke(ops.PELT_OT_add_fur, preset="bear", resolution=32)
+    assert result == {"FINISHED"} and O.coat_of(s).pelt.skin_simplify > 0
+    assert any("'Dense' Simplify Skin" in text and "Vertex Budget" in text for _kind, text in reports), reports
+    blender.addon.live.flush()
+
+
 def test_add_fur_and_bake_textures_invoked_bake_in_timer_steps(blender):
     # What a click runs (the operators' invoke): the coat at once, its bake later in timer steps.
     import bpy
