@@ -744,8 +744,9 @@ def test_oversized_coat_refused_with_estimate():
     assert len(s.data.vertices) == 130_562
     activate(s)
     before = datablock_names()
+    # on the whole skin: left unset, the Vertex Budget would simplify the skin until the coat fits
     with pytest.raises(RuntimeError, match=r"about [\d,]+ vertices"):
-        bpy.ops.pelt.add_fur(preset="velvet", shells=256, auto_shells=False)
+        bpy.ops.pelt.add_fur(preset="velvet", shells=256, auto_shells=False, skin_simplify=0)
     assert datablock_names() == before
 
 
