@@ -553,8 +553,10 @@ PROBES = [
     Probe("a rebuilt group leaves its users on the stand-in", "shaders/nodetree.py",
           "            stand_in.user_remap(existing)\n            _remove(stand_in)", "            pass",
           ("tests/test_workflow.py::test_add_twice_and_rebake_three_times_makes_no_copies",)),
+    # (users left on the stand-in: forcing the failure branch instead removes the group the caller
+    # goes on using, and Blender crashes, which the runner counts as nothing caught)
     Probe("a rebuilt group replaced by its stand-in", "shaders/nodetree.py",
-          "        if built:\n", "        if False:\n",
+          "            stand_in.user_remap(existing)\n            _remove(stand_in)\n", "            pass\n",
           ("tests/test_materials.py::test_lights_group_follows_each_light_with_simple_drivers",)),
     # --- issue 29: colour from the surface -----------------------------------------------------------------
     Probe("the surface colour never reaches the fur", "shaders/materials.py",

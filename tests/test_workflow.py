@@ -248,16 +248,20 @@ def test_the_live_timer_waits_for_the_setting_to_rest_then_bakes_in_steps():
     fur.pelt.seed = 6
     assert bpy.app.timers.is_registered(L._timer)
     start = time.monotonic()
-    calls = 0
+    calls, began = 0, None
     while True:
         interval = L._timer()
         calls += 1
+        if began is None and (L._running or O.WORK["textures"]):
+            began = time.monotonic() - start   # the rebake's first step
         if O.WORK["textures"] == 0:
             assert time.monotonic() - start < L.DEBOUNCE + 0.5 or L._running   # nothing baked before it rests
         if interval is None:
             break
         assert interval == L.TICK
         time.sleep(interval)
+    # it starts once the setting has rested (not on the first tick), however long the bake then takes
+    assert began is not None and began >= L.DEBOUNCE - L.TICK, began
     assert time.monotonic() - start >= L.DEBOUNCE and calls > L.DEBOUNCE / L.TICK
     assert O.WORK["textures"] == 1 and fur.pelt.texture_key == PA.texture_key(fur) and not L.busy()
     bpy.app.timers.unregister(L._timer) if bpy.app.timers.is_registered(L._timer) else None
