@@ -149,12 +149,13 @@ def fur_from_curves(context, obj, *, preset="bear", vertex_limit=life.DEFAULT_VE
     except ValueError as e:
         raise PeltError(f"'{obj.name}': {e}") from None
     settings = {"density": result.density, "max_height": result.max_height, **result.params}
-    maps = {"uv_map": coat_uv_name, "density_mask": A.DENSITY_GROUP, "length_map": A.LENGTH_GROUP}
+    # a new coat's settings: the groom's, its maps, and the skin level that fits the budget
+    overrides = dict(settings, uv_map=coat_uv_name, density_mask=A.DENSITY_GROUP, length_map=A.LENGTH_GROUP)
     try:   # every check before anything changes
         if fur is None:
-            maps["skin_simplify"] = life.budget_skin_level(surface, preset=preset, overrides={**settings, **maps},
-                                                           budget=vertex_budget)
-            life.plan(surface, preset=preset, overrides={**settings, **maps}, vertex_limit=vertex_limit)
+            overrides["skin_simplify"] = life.budget_skin_level(surface, preset=preset, overrides=overrides,
+                                                                budget=vertex_budget)
+            life.plan(surface, preset=preset, overrides=overrides, vertex_limit=vertex_limit)
         else:
             check_texture_memory(params_of(fur.pelt).replace(**settings))
     except ValueError as e:
@@ -162,8 +163,7 @@ def fur_from_curves(context, obj, *, preset="bear", vertex_limit=life.DEFAULT_VE
     me = surface.data
     made = fur is None
     if made:
-        fur = life.create(context, surface, preset=preset, overrides={**settings, **maps}, vertex_limit=vertex_limit,
-                          build=False)
+        fur = life.create(context, surface, preset=preset, overrides=overrides, vertex_limit=vertex_limit, build=False)
     s = fur.pelt
     _write_group(surface, A.DENSITY_GROUP, result.density_mask)
     _write_group(surface, A.LENGTH_GROUP, result.length_map)

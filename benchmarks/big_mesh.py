@@ -65,8 +65,8 @@ def child(mode, level, count, simplify=DEFAULTS):
         assert bpy.ops.pelt.add_fur(**({} if simplify == DEFAULTS else {"skin_simplify": simplify})) == {"FINISHED"}
         obj = bpy.data.objects[f"{head.name} Fur"]
         simplify = obj.pelt.skin_simplify
-        budget = next(a.preferences.vertex_budget for a in bpy.context.preferences.addons
-                      if a.preferences is not None and hasattr(a.preferences, "vertex_budget"))
+        from devtools.scenes import preferences
+        budget = preferences().vertex_budget
     else:
         obj = head
         array = head.modifiers.new("Array", "ARRAY")

@@ -91,6 +91,12 @@ def large_sphere(segments, rings, name="Large"):
     return ob
 
 
+def preferences():
+    """Pelt's add-on preferences (Vertex Limit, Vertex Budget) in this process."""
+    import bpy
+    return bpy.context.preferences.addons[EXTENSION_MODULE].preferences
+
+
 def activate(obj):
     import bpy
     for o in bpy.context.selected_objects:

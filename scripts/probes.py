@@ -706,7 +706,7 @@ PROBES = [
           "        budget = life.DEFAULT_VERTEX_BUDGET",
           ("tests/test_skin_simplify.py::test_add_fur_simplifies_a_new_coat_until_it_fits_the_vertex_budget",)),
     Probe("Fur from Curves ignores the Vertex Budget", "addon/groom.py",
-          '            maps["skin_simplify"] = life.budget_skin_level(',
+          '            overrides["skin_simplify"] = life.budget_skin_level(',
           '            _ = life.budget_skin_level(',
           ("tests/test_groom.py::test_a_new_coat_from_a_groom_fits_the_vertex_budget",)),
     Probe("the demo's coat keeps the preset's upright hair", "scripts/demo.py",

@@ -315,11 +315,10 @@ def test_a_grooms_plain_hair_shader_colours_the_coat(blender):
 
 def test_a_new_coat_from_a_groom_fits_the_vertex_budget(blender):
     """As Add Fur's: the Vertex Budget preference simplifies a new coat's skin; a coat keeps its own."""
-    import bpy
     import furgen
     obj, groom = _groomed_sphere(blender)
     life = blender.addon.coat.life
-    prefs = bpy.context.preferences.addons[blender.__name__].preferences
+    prefs = scenes.preferences()
     prefs.vertex_budget = life.estimate(obj, furgen.PRESETS["bear"].shells, True, 1)   # the whole skin's is over it
     fur = _make_coat(blender, groom)
     assert fur.pelt.skin_simplify == 1

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import attributes as A
-from devtools.scenes import activate, evaluated, positions
+from devtools.scenes import activate, evaluated, positions, preferences
 
 pytestmark = pytest.mark.usefixtures("blender")
 
@@ -206,11 +206,6 @@ def test_bake_fur_to_mesh_keeps_the_simplified_coat_and_drops_its_modifiers(pelt
     assert not skin_groups()
 
 
-def budget_preferences(pelt):
-    import bpy
-    return bpy.context.preferences.addons[pelt.__name__].preferences
-
-
 def test_add_fur_simplifies_a_new_coat_until_it_fits_the_vertex_budget(pelt):
     """The Vertex Budget preference: the fewest un-subdivisions whose estimate fits, reported; a level
     asked for wins; a coat Add Fur runs on again keeps its own; 0 turns the budget off."""
@@ -218,7 +213,7 @@ def test_add_fur_simplifies_a_new_coat_until_it_fits_the_vertex_budget(pelt):
     from furgen import coat_vertex_count
     skin = dense_surface(3)
     whole = coat_vertex_count(len(skin.data.vertices), len(skin.data.edges), SHELLS, True)
-    prefs = budget_preferences(pelt)
+    prefs = preferences()
     prefs.vertex_budget = whole // 3   # level 1 (about half) is over it, level 2 (a quarter) fits
     fur = furry(pelt, skin)
     assert fur.pelt.skin_simplify == 2

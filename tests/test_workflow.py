@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import attributes as A
-from devtools.scenes import activate, attribute, evaluated, mesh_object, positions, sphere
+from devtools.scenes import activate, attribute, evaluated, mesh_object, positions, preferences, sphere
 
 pytestmark = pytest.mark.usefixtures("blender")
 
@@ -724,10 +724,9 @@ def _invoke(operator_class, **props):
 
 
 def test_add_fur_says_when_the_vertex_budget_simplified_a_skin(blender):
-    import bpy
     ops = blender.addon.operators
     s = sphere(32, 16, name="Dense")
-    bpy.context.preferences.addons[blender.__name__].preferences.vertex_budget = 5 * len(s.data.vertices)
+    preferences().vertex_budget = 5 * len(s.data.vertices)
     activate(s)
     result, reports = _invoke(ops.PELT_OT_add_fur, preset="bear", resolution=32)
     assert result == {"FINISHED"} and O.coat_of(s).pelt.skin_simplify > 0
