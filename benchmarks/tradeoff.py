@@ -240,7 +240,7 @@ def main(argv=None):
     ap.add_argument("--headline", type=int, default=0, metavar="PX",
                     help="only the default coat against the curves in EEVEE at the bear's main camera, PX pixels")
     ap.add_argument("--shading", action="store_true",
-                    help="only the coat's shading against Principled Hair curves in Cycles, under a sun and under an HDRI (a sphere, 128 px)")
+                    help="only the coat's shading against Principled Hair curves in Cycles, under a sun from the front and from behind and under an HDRI (a sphere, 128 px)")
     ap.add_argument("--curve-samples", action="store_true",
                     help="only how EEVEE's curves render time grows with samples (the quick sphere at 5000 hairs per unit area, 128 px)")
     ap.add_argument("--fringe", action="store_true",
@@ -579,15 +579,15 @@ SHADING_DENSITY = 10000.0   # hairs per unit area: about 125 000 curves on the s
 
 def shading(pelt, size, out):
     """The coat in EEVEE against the same strands as curves with Principled Hair (Chiang) in Cycles, in
-    the coat's root and tip colours and per-strand shade, on issue 24's sphere under one sun and under
-    Blender's city HDRI alone: the mean linear colour of the fur both cover, and the angle between the
+    the coat's root and tip colours and per-strand shade, on issue 24's sphere under one sun, that sun
+    behind the sphere, and Blender's city HDRI alone: the mean linear colour of the fur both cover, and the angle between the
     brightest sheen on the coat (Sheen 0.6 minus 0, same samples) and the brightest light on the
     reference. Writes DIR/shading.md."""
     import addon_utils
     from devtools.scenes import HDRI, against_principled, principled_reference, sphere_normals, world_lit_sphere
     coat_samples, ref_samples = 8, 64
     rows = []
-    for light in ("sun", "hdri"):
+    for light in ("sun", "backlit", "hdri"):
         bpy.ops.wm.read_factory_settings(use_empty=False)
         addon_utils.enable("bl_ext.user_default.pelt", default_set=True)
         scene, _skin, fur = world_lit_sphere(pelt, light, density=SHADING_DENSITY)
@@ -605,7 +605,7 @@ def shading(pelt, size, out):
         keep(np.dstack([np.repeat(np.clip(sheen[..., None] * 10, 0, 1), 3, axis=2), on[..., 3:]]), light, "coat sheen x10")
         apart, a, b = against_principled(on, sheen, ref, sphere_normals(scene, size))
         ratio = float(metrics.luminance(a) / max(float(metrics.luminance(b)), 1e-9))
-        name = "one sun" if light == "sun" else f"HDRI {HDRI}.exr"
+        name = {"sun": "one sun", "backlit": "that sun behind the sphere"}.get(light, f"HDRI {HDRI}.exr")
         shared = (on[..., 3] > 0.5) & (ref[..., 3] > 0.5)
         direct_share = float(metrics.luminance(metrics.masked_mean(direct, shared)[:3]) / max(float(metrics.luminance(b)), 1e-9))
         rows.append((name, f"{curves:,}", " ".join(f"{c:.4f}" for c in a), " ".join(f"{c:.4f}" for c in b),

@@ -381,20 +381,24 @@ def hdri_world(scene, name="city", strength=1.0, turn_degrees=0.0):
     return path
 
 
-HDRI, HDRI_TURN = "city", 190.0   # Blender's own datafiles/studiolights/world/city.exr, turned so its sun is at the upper right
+HDRI, HDRI_TURN = "city", 190.0   # Blender's own datafiles/studiolights/world/city.exr, turned so its sun is behind the sphere, high on the left
 
 
 def world_lit_sphere(pelt, light="hdri", **fur):
     """Issue 24's sphere for the shading checks: a smooth UV sphere (48 x 24) with a matte skin (its
     specular would show between the strands as the brightest spot) and the bear coat (``fur``: Add
     Fur's settings), lit by ``light``: the HDRI alone, one sun (issue 24's: 30 degrees off straight
-    down, energy 5, no world light), or "plain" (the factory world's grey). Returns (scene, sphere, coat)."""
+    down, energy 5, no world light), "backlit" (that sun behind the sphere, 45 degrees up), or "plain"
+    (the factory world's grey). Returns (scene, sphere, coat)."""
+    import math
     import bpy
     scene = front_stage()
     if light == "hdri":
         hdri_world(scene, HDRI, strength=1.0, turn_degrees=HDRI_TURN)
-    elif light == "sun":
-        issue_24_sun(scene)
+    elif light in ("sun", "backlit"):
+        sun = issue_24_sun(scene)
+        if light == "backlit":   # its light travels along its -Z: here forwards, away from the camera, and down
+            sun.rotation_euler = (math.radians(-45.0), 0.0, 0.0)
         black_world(scene)
     skin = skin_sphere(48, 24, colour=(0.035, 0.022, 0.014))
     bsdf = skin.data.materials[0].node_tree.nodes["Principled BSDF"]

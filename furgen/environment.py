@@ -11,6 +11,11 @@ Each light is the light above that level within ``cone`` of the brightest spot l
 power-weighted mean, its irradiance what it gives a surface facing it. What this misses: a highlight's
 shape from an extended source (a window, a bright sky) is one direction's; and light below the
 ambient level gives no sheen at all.
+
+The rest of the image (what the lights leave) is the world's ambient light: its irradiance on a surface
+of any normal, as nine spherical-harmonic terms (Ramamoorthi and Hanrahan, "An Efficient
+Representation for Irradiance Environment Maps", 2001: the cosine lobe keeps only bands 0 to 2, to a
+few per cent).
 """
 
 from __future__ import annotations
@@ -52,10 +57,66 @@ def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
     return float(values[order][np.searchsorted(cumulative, 0.5 * cumulative[-1])])
 
 
+# the polynomials of the real spherical harmonics of bands 0-2 (x, y, z a unit normal), each one's
+# normalisation squared, and the band's cosine-lobe factor (pi, 2 pi / 3, pi / 4)
+_SH_TERMS = (
+    (lambda x, y, z: np.ones_like(x), 0.282095 ** 2, math.pi),
+    (lambda x, y, z: x, 0.488603 ** 2, 2.0 * math.pi / 3.0),
+    (lambda x, y, z: y, 0.488603 ** 2, 2.0 * math.pi / 3.0),
+    (lambda x, y, z: z, 0.488603 ** 2, 2.0 * math.pi / 3.0),
+    (lambda x, y, z: x * y, 1.092548 ** 2, math.pi / 4.0),
+    (lambda x, y, z: y * z, 1.092548 ** 2, math.pi / 4.0),
+    (lambda x, y, z: x * z, 1.092548 ** 2, math.pi / 4.0),
+    (lambda x, y, z: 3.0 * z * z - 1.0, 0.315392 ** 2, math.pi / 4.0),
+    (lambda x, y, z: x * x - y * y, 0.546274 ** 2, math.pi / 4.0),
+)
+SH_TERMS = len(_SH_TERMS)
+
+
+def sh_polynomials(normals) -> np.ndarray:
+    """The nine polynomials of :data:`ambient` coefficients at unit ``normals`` (..., 3): (..., 9)."""
+    n = np.asarray(normals, np.float64)
+    return np.stack([f(n[..., 0], n[..., 1], n[..., 2]) for f, _, _ in _SH_TERMS], axis=-1)
+
+
+def irradiance(coefficients, normals) -> np.ndarray:
+    """The RGB irradiance (..., 3) that ambient ``coefficients`` (9, 3) give surfaces of unit ``normals``."""
+    return np.maximum(sh_polynomials(normals) @ np.asarray(coefficients, np.float64), 0.0)
+
+
+def rotate_ambient(coefficients, rotation) -> np.ndarray:
+    """Ambient ``coefficients`` (9, 3) of light turned by the 3 x 3 ``rotation``: the irradiance at R n of
+    the turned light is the original's at n. Bands 0-2 are closed under rotation, so a least-squares fit
+    over a few dozen normals is exact."""
+    rotation = np.asarray(rotation, np.float64)
+    if rotation.shape != (3, 3):
+        raise ValueError(f"rotation: shape {rotation.shape}; allowed: (3, 3)")
+    golden = np.arange(48) * math.pi * (3.0 - math.sqrt(5.0))   # a spiral of 48 normals over the sphere
+    z = 1.0 - (np.arange(48) + 0.5) * (2.0 / 48)
+    r = np.sqrt(1.0 - z * z)
+    normals = np.stack([r * np.cos(golden), r * np.sin(golden), z], axis=-1)
+    original = sh_polynomials(normals) @ np.asarray(coefficients, np.float64)
+    turned = sh_polynomials(normals @ rotation.T)
+    return np.linalg.lstsq(turned, original, rcond=None)[0].astype(np.float32)
+
+
+def uniform_ambient(rgb) -> np.ndarray:
+    """The ambient coefficients (9, 3) of a world of one radiance ``rgb`` everywhere: pi rgb on every surface."""
+    out = np.zeros((SH_TERMS, 3), np.float32)
+    out[0] = np.asarray(rgb, np.float64) * math.pi
+    return out
+
+
 def dominant_lights(radiance, count: int = 2, cone_degrees: float = 20.0, min_share: float = 0.1):
     """Up to ``count`` distant lights of an equirectangular ``radiance`` image (height, width, 3 or 4;
     linear light): a list of (direction towards the light, RGB irradiance on a surface facing it),
     brightest first. A light giving less than ``min_share`` of the first's irradiance is left out."""
+    return world_light(radiance, count=count, cone_degrees=cone_degrees, min_share=min_share)[0]
+
+
+def world_light(radiance, count: int = 2, cone_degrees: float = 20.0, min_share: float = 0.1):
+    """(:func:`dominant_lights`, ambient): the ambient is the irradiance of the light the dominant lights
+    leave, as coefficients (9, 3) of :func:`sh_polynomials` per colour channel (see :func:`irradiance`)."""
     radiance = np.asarray(radiance)
     if radiance.ndim != 3 or radiance.shape[2] not in (3, 4) or radiance.shape[0] < 2 or radiance.shape[1] < 2:
         raise ValueError(f"radiance: shape {radiance.shape}; allowed: (height >= 2, width >= 2, 3 or 4)")
@@ -80,8 +141,9 @@ def dominant_lights(radiance, count: int = 2, cone_degrees: float = 20.0, min_sh
     power = above * solid
     total = power.sum()
     lights = []
+    taken = np.zeros(lum.shape, bool)   # texels whose excess went to a light
     if total <= 1e-9 * max(float((lum * solid).sum()), 1e-30):
-        return lights
+        return lights, _ambient(rgb, dirs, solid)
     cos_cone = math.cos(math.radians(cone_degrees))
     for _ in range(int(count)):
         # the brightest spot: power summed over each texel's 3 x 3 neighbourhood (wrapping around in u)
@@ -99,5 +161,14 @@ def dominant_lights(radiance, count: int = 2, cone_degrees: float = 20.0, min_sh
         if lights and irradiance @ LUMINANCE < min_share * (lights[0][1] @ LUMINANCE):
             break
         lights.append((direction, irradiance))
+        taken |= inside & (power > 0.0)
         power = np.where(inside, 0.0, power)
-    return [(d.astype(np.float32), e.astype(np.float32)) for d, e in lights]
+    ambient = _ambient(rgb - excess * taken[..., None], dirs, solid)
+    return [(d.astype(np.float32), e.astype(np.float32)) for d, e in lights], ambient
+
+
+def _ambient(rgb, dirs, solid) -> np.ndarray:
+    """Irradiance coefficients (9, 3) of an image's radiance: each band's projection times its cosine factor."""
+    basis = sh_polynomials(dirs) * solid[..., None]
+    scale = np.array([norm * band for _, norm, band in _SH_TERMS])
+    return (np.einsum("hwk,hwc->kc", basis, rgb) * scale[:, None]).astype(np.float32)

@@ -21,11 +21,25 @@ from . import world
 from .nodetree import Tree, add_driver, interface, rebuilds, tagged_group
 
 SHADING_NAME = "Pelt Fur Shading"
-SHADING_VERSION = 19
+SHADING_VERSION = 20
 SHADING_TAG = "pelt_shading_version"
 LIGHTS_TAG = "pelt_lights_key"
 
 _EPS = 1e-6
+# The coat against Principled Hair (Chiang) on the same strands in Cycles, on issue 24's sphere, the
+# bear coat (benchmarks/tradeoff.py --shading; docs/how-it-works.md, *Light like hair*):
+# - AMBIENT_GAIN: how much more strongly the colour takes the world's ambient light than a lamp's. A
+#   hair volume takes light from all round deeper and more often than a lamp's from one side, which it
+#   shadows: under a uniform world Principled Hair's fur gave 3.0x what it gave under issue 24's sun at
+#   every colour from 0.03 to 0.8, the coat's diffuse lobe 1.4-1.6x. 3.2 brings the bear's coat to
+#   0.95 of the reference under a white world (the skin between the strands takes no gain).
+# - TT_STRENGTH, TT_FORWARD: the light a strand passes on forwards (see _transmission). With none, a
+#   sun behind the sphere gave the coat 0.06 of the reference's light; with these, a sun in front, to
+#   the side, behind and above-behind all give 0.9-1.0.
+AMBIENT_GAIN = 3.2
+TT_STRENGTH = 12.0
+TT_FORWARD = 4.0
+TT_TERMINATOR = 0.15
 
 
 def find_shading():
@@ -48,6 +62,8 @@ def shading_group():
         ("Density", "INPUT", "NodeSocketFloat", {"default_value": 1.0}),
         ("Sheen", "INPUT", "NodeSocketColor", {"default_value": (0, 0, 0, 1)}),
         ("Irradiance", "INPUT", "NodeSocketColor", {"default_value": (0, 0, 0, 1)}),
+        ("Ambient", "INPUT", "NodeSocketColor", {"default_value": (0, 0, 0, 1)}),
+        ("Transmission", "INPUT", "NodeSocketColor", {"default_value": (0, 0, 0, 1)}),
         ("Is Fin", "INPUT", "NodeSocketFloat", {"default_value": 0.0}),
         ("Surface RGB", "INPUT", "NodeSocketColor", {"default_value": (0, 0, 0, 1)}),   # pelt_color, where Colour Source gives one
         *S.interface_inputs(S.LOOK),   # the look: Root Color … Sheen Shadowing
@@ -80,14 +96,25 @@ def shading_group():
     t.set(lerp.inputs[6], t.vmath("ADD", I["Root Color"], surface))
     t.set(lerp.inputs[7], t.vmath("ADD", I["Tip Color"], t.vmath("MULTIPLY", surface, I["Tip Tint"])))
     dim = t.math("MULTIPLY", I["Brightness"], shade.outputs["Result"])
-    albedo = t.vmath("SCALE", lerp.outputs[2], scale=dim)
+    # Hair scatters the world's ambient light AMBIENT_GAIN times as strongly as a lamp's: the colour
+    # times (lamps' + gain x ambient irradiance) / (their sum), which the renderer's own lighting
+    # (shadows, occlusion) relights: exact where nothing is shadowed, one shadow factor for all light
+    lit = t.vmath("ADD", I["Irradiance"], I["Ambient"])
+    lit_floor = t.vmath("MAXIMUM", lit, (_EPS, _EPS, _EPS))
+    gained = t.vmath("ADD", t.vmath("ADD", I["Irradiance"], t.vmath("SCALE", I["Ambient"], scale=AMBIENT_GAIN)), (_EPS, _EPS, _EPS))
+    gain = t.vmath("DIVIDE", gained, t.vmath("ADD", lit, (_EPS, _EPS, _EPS)))
+    albedo = t.vmath("MULTIPLY", t.vmath("SCALE", lerp.outputs[2], scale=dim), gain)
     sheen_scale = t.math("MULTIPLY", I["Sheen Strength"], shade.outputs["Result"])
-    # the sheen as a diffuse colour: sheen / unshadowed irradiance, relit (and shadowed) by the renderer
-    ratio = t.vmath("DIVIDE", I["Sheen"], t.vmath("MAXIMUM", I["Irradiance"], (_EPS, _EPS, _EPS)))
+    # the sheen as a diffuse colour: sheen / unshadowed irradiance (the world's ambient included, which
+    # relights it too), relit (and shadowed) by the renderer
+    ratio = t.vmath("DIVIDE", I["Sheen"], lit_floor)
     shadowed = t.vmath("SCALE", ratio, scale=t.math("MULTIPLY", sheen_scale, I["Sheen Shadowing"]))
     # Shells and fins alike: the colour on one diffuse lobe about the skin's normal, so both take the
     # renderer's cast shadows and world light (a fin used to emit the lamps' unshadowed light instead)
-    colour = t.vmath("ADD", albedo, shadowed)
+    # light through the strands, in their colour, relit as the sheen is
+    through = t.vmath("MULTIPLY", t.vmath("SCALE", lerp.outputs[2], scale=t.math("MULTIPLY", I["Brightness"], TT_STRENGTH)),
+                      t.vmath("DIVIDE", I["Transmission"], lit_floor))
+    colour = t.vmath("ADD", t.vmath("ADD", albedo, shadowed), through)
     skin_normal = t.vmath("NORMALIZE", I["Base Normal"])
     diffuse = t.node("ShaderNodeBsdfDiffuse")
     t.link(colour, diffuse.inputs["Color"])
@@ -155,8 +182,11 @@ def scene_lights(scene):
     return sorted((o for o in scene.objects if o.type == "LIGHT"), key=lambda o: o.name)
 
 
+LIGHTS_VERSION = 2   # raised when the lights group's outputs change, so a saved coat's group is rebuilt
+
+
 def lights_key(scene, lut_image=None) -> str:
-    key = "|".join(f"{o.name}:{o.data.type}" for o in scene_lights(scene))
+    key = f"v{LIGHTS_VERSION}:" + "|".join(f"{o.name}:{o.data.type}" for o in scene_lights(scene))
     key += "~" + world.key(scene)
     if lut_image is not None:
         key += f"#{lut_image.name}:{lut_image.size[0]}"
@@ -208,6 +238,8 @@ def lights_group(name: str, lut_image, scene, existing=None):
     interface(tree, [
         ("Sheen", "OUTPUT", "NodeSocketColor", {}),
         ("Irradiance", "OUTPUT", "NodeSocketColor", {}),
+        ("Ambient", "OUTPUT", "NodeSocketColor", {}),
+        ("Transmission", "OUTPUT", "NodeSocketColor", {}),
         ("Tangent", "INPUT", "NodeSocketVector", {}),
         ("Normal", "INPUT", "NodeSocketVector", {}),
     ])
@@ -242,25 +274,69 @@ def lights_group(name: str, lut_image, scene, existing=None):
     # The world's dominant lights (an HDRI's sun, say) as distant lights of constant direction and
     # irradiance, found when the world changes (see shaders.world); the renderer's own world light
     # then relights and shadows their sheen as it relights a lamp's.
-    for direction, irradiance in world.lights(scene):
+    world_lights, ambient = world.light(scene)
+    for direction, irradiance in world_lights:
         where = t.node("ShaderNodeCombineXYZ", label="World light direction")
         col = t.node("ShaderNodeCombineXYZ", label="World light irradiance")
         for i in range(3):
             where.inputs[i].default_value = float(direction[i])
             col.inputs[i].default_value = float(irradiance[i])
         sources.append((where.outputs[0], col.outputs[0], 1.0))
-    sheen_total = irradiance_total = None
+    sheen_total = irradiance_total = through_total = None
     for to_light, colour, strength in sources:
         u = t.vmath("DOT_PRODUCT", tangent, to_light, out="Value")
         term, irradiance = _light_terms(t, lut_image, u, v, normal, to_light, colour, strength)
+        through = _transmission(t, tangent, u, to_light, geom.outputs["Incoming"], normal, colour, strength)
         sheen_total = term if sheen_total is None else t.vmath("ADD", sheen_total, term)
         irradiance_total = irradiance if irradiance_total is None else t.vmath("ADD", irradiance_total, irradiance)
+        through_total = through if through_total is None else t.vmath("ADD", through_total, through)
     out = t.node("NodeGroupOutput")
     if sheen_total is not None:
         t.link(sheen_total, out.inputs["Sheen"])
         t.link(irradiance_total, out.inputs["Irradiance"])
+        t.link(through_total, out.inputs["Transmission"])
+    if ambient is not None and float(abs(ambient).max()) > 0.0:
+        t.link(_ambient_irradiance(t, ambient, normal), out.inputs["Ambient"])
     tree[LIGHTS_TAG] = lights_key(scene, lut_image)
     return tree
+
+
+def _ambient_irradiance(t, coefficients, normal):
+    """The world's ambient irradiance on the skin (RGB, clamped at 0): the nine polynomials of
+    furgen.environment.sh_polynomials at the normal, weighted by their RGB coefficients."""
+    xyz = t.node("ShaderNodeSeparateXYZ")
+    t.link(normal, xyz.inputs[0])
+    x, y, z = xyz.outputs
+    polynomials = [None, x, y, z, t.math("MULTIPLY", x, y), t.math("MULTIPLY", y, z), t.math("MULTIPLY", x, z),
+                   t.math("MULTIPLY_ADD", t.math("MULTIPLY", z, z), 3.0, -1.0),
+                   t.math("SUBTRACT", t.math("MULTIPLY", x, x), t.math("MULTIPLY", y, y))]
+    total = t.node("ShaderNodeCombineXYZ", label="Ambient constant")
+    for i in range(3):
+        total.inputs[i].default_value = float(coefficients[0][i])
+    total = total.outputs[0]
+    for polynomial, rgb in zip(polynomials[1:], coefficients[1:]):
+        if float(abs(rgb).max()) == 0.0:
+            continue
+        term = t.node("ShaderNodeCombineXYZ", label="Ambient term")
+        for i in range(3):
+            term.inputs[i].default_value = float(rgb[i])
+        total = t.vmath("ADD", total, t.vmath("SCALE", term.outputs[0], scale=polynomial))
+    return t.vmath("MAXIMUM", total, (0.0, 0.0, 0.0))
+
+
+def _transmission(t, tangent, u, to_light, view, normal, colour, strength):
+    """One light's forward scattering through the fur: what a strand catches of it (its irradiance
+    across the strand, |L - (T.L) T|), sent on towards the viewer in a lobe about the light's own
+    direction (a von Mises-Fisher lobe of concentration TT_FORWARD, 1 straight through, L.V = -1).
+    It stands in for Marschner's TT lobe and the forward-scattered light of a hair volume, which a
+    backlit coat's diffuse lobe about the skin lacks (see TT_STRENGTH). It does not fall with N.L:
+    Principled Hair lit from behind is as bright at the terminator as square on; it fades out over the
+    last TT_TERMINATOR of N.L, where the renderer's own N.L, which relights it, reaches 0."""
+    across = t.vmath("SUBTRACT", to_light, t.vmath("SCALE", tangent, scale=u))
+    caught = t.math("MULTIPLY", t.vmath("LENGTH", across, out="Value"), strength)
+    forward = t.math("EXPONENT", t.math("MULTIPLY", t.math("ADD", t.vmath("DOT_PRODUCT", to_light, view, out="Value"), 1.0), -TT_FORWARD))
+    fade = t.math("DIVIDE", t.vmath("DOT_PRODUCT", normal, to_light, out="Value"), TT_TERMINATOR, clamp=True)
+    return t.vmath("SCALE", colour, scale=t.math("MULTIPLY", t.math("MULTIPLY", caught, forward), fade))
 
 
 def _light_terms(t, lut_image, u, v, normal, to_light, colour, strength):
@@ -308,6 +384,8 @@ def _common(t: Tree, lights, tangent=None, fixed=None):
     t.link(to_world_n.outputs[0], shade.inputs["Base Normal"])
     t.link(sheen.outputs["Sheen"], shade.inputs["Sheen"])
     t.link(sheen.outputs["Irradiance"], shade.inputs["Irradiance"])
+    t.link(sheen.outputs["Ambient"], shade.inputs["Ambient"])
+    t.link(sheen.outputs["Transmission"], shade.inputs["Transmission"])
     # The look comes from the coat object's own custom properties (object attributes): a change is a
     # uniform to EEVEE, no shader rebuild; coats differing only in look share one material; and a file
     # renders without Pelt, which is not needed to read them.

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from furgen.environment import dominant_lights, texel_directions
+from furgen.environment import dominant_lights, irradiance, rotate_ambient, texel_directions, uniform_ambient, world_light
 
 
 def sky(height=64, width=128, ambient=0.1, suns=()):
@@ -81,3 +81,58 @@ def test_bad_images_are_refused_by_name(bad, name):
 def test_bad_settings_are_refused_by_name(kw, name):
     with pytest.raises(ValueError, match=name):
         dominant_lights(sky(), **kw)
+
+
+def brute_irradiance(img, normals):
+    """The irradiance of an equirectangular image on surfaces of unit ``normals``, summed texel by texel."""
+    dirs, solid = texel_directions(*img.shape[:2])
+    cosines = np.maximum(np.asarray(normals, float) @ dirs.reshape(-1, 3).T, 0.0)   # (normals, texels)
+    return cosines @ (img[..., :3].reshape(-1, 3) * solid.reshape(-1, 1))
+
+
+NORMALS = np.array([[0, 0, 1], [0, 0, -1], [1, 0, 0], [0, -1, 0], [0.6, 0.0, 0.8], [-0.48, 0.6, -0.64]])
+
+
+def test_a_uniform_world_gives_pi_times_its_radiance_on_every_surface():
+    lights, ambient = world_light(sky(ambient=0.4))
+    assert lights == []
+    np.testing.assert_allclose(irradiance(ambient, NORMALS), math.pi * 0.4, rtol=2e-3)
+    np.testing.assert_allclose(uniform_ambient((0.4, 0.4, 0.4)), ambient, atol=2e-3)
+
+
+def test_the_ambient_light_is_a_smooth_skys_irradiance_within_a_few_per_cent():
+    # a sky brighter overhead and a dim ground, coloured: bands 0-2 keep the cosine lobe to a few per cent.
+    # (Its brightest part above the median counts as a light: the two together are the sky's irradiance.)
+    dirs, _ = texel_directions(64, 128)
+    up = np.clip(dirs[..., 2:3], 0.0, 1.0)
+    img = (0.2 + 1.5 * up ** 2 + 0.3 * np.clip(dirs[..., :1], 0, 1)) * np.array([0.6, 0.8, 1.0])
+    lights, ambient = world_light(img.astype(np.float32))
+    normals = NORMALS / np.linalg.norm(NORMALS, axis=1)[:, None]
+    total = irradiance(ambient, normals) + sum(e[None] * np.maximum(normals @ d, 0.0)[:, None] for d, e in lights)
+    truth = brute_irradiance(img, normals)
+    np.testing.assert_allclose(total, truth, rtol=0.06, atol=0.03 * truth.max())
+
+
+def test_the_ambient_light_is_what_the_dominant_lights_leave():
+    # the sun's excess goes to its light, not to the ambient: facing the sun, light plus ambient is the
+    # whole image's irradiance there, and the ambient alone is the sky's
+    sun = np.array([0.3, -0.8, 0.5]) / np.linalg.norm([0.3, -0.8, 0.5])
+    img = sky(128, 256, ambient=0.3, suns=[(sun, 4.0, 40.0)])
+    lights, ambient = world_light(img)
+    assert len(lights) == 1
+    facing = sun[None]
+    np.testing.assert_allclose(irradiance(ambient, facing)[0] + lights[0][1], brute_irradiance(img, facing)[0], rtol=0.05)
+    np.testing.assert_allclose(irradiance(ambient, NORMALS), math.pi * 0.3, rtol=0.05)
+
+
+def test_turned_ambient_light_is_the_same_light_seen_from_the_turn():
+    dirs, _ = texel_directions(64, 128)
+    img = (0.1 + np.clip(dirs @ np.array([0.3, 0.2, 0.9]), 0, 1) ** 2)[..., None] * np.array([1.0, 0.5, 0.25])
+    _, ambient = world_light(img.astype(np.float32), count=1, min_share=1.0)
+    c, s = math.cos(0.7), math.sin(0.7)
+    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ np.array([[1.0, 0, 0], [0, 0.6, -0.8], [0, 0.8, 0.6]])
+    turned = rotate_ambient(ambient, turn)
+    normals = NORMALS / np.linalg.norm(NORMALS, axis=1)[:, None]
+    np.testing.assert_allclose(irradiance(turned, normals @ turn.T), irradiance(ambient, normals), rtol=1e-4, atol=1e-5)
+    with pytest.raises(ValueError, match="rotation"):
+        rotate_ambient(ambient, np.eye(2))

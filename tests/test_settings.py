@@ -77,7 +77,8 @@ def test_every_rows_input_exists_with_the_rows_default(blender):
                 default = tuple(default) if row.kind in ("vector", "color") else default
                 assert close(default, row.input_default), (group, name, default, row.input_default)
         extra = set(have) - {name for name, _ in S.inputs_of(group)} - {"Geometry", "Skin In", "Coverage", "Height", "Brightness",
-                                                                       "Base Normal", "Density", "Sheen", "Irradiance", "Is Fin", "Surface RGB"}
+                                                                       "Base Normal", "Density", "Sheen", "Irradiance", "Ambient",
+                                                                       "Transmission", "Is Fin", "Surface RGB"}
         assert not extra, (group, extra)   # nothing but the table's inputs (geometry, and the shading group's own data)
 
 

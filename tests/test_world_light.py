@@ -1,6 +1,6 @@
 """The coat's light against a physical reference, and world light on the fur: under a sun and under an
-HDRI's dominant light the sheen lies where Blender's own Principled Hair BSDF has its highlight (and,
-under the sun, the fur's colour matches it); a plain-colour world gives fill and no highlight."""
+HDRI's dominant light the sheen lies where Blender's own Principled Hair BSDF has its highlight and the
+fur's colour matches it; a plain-colour world gives fill and no highlight."""
 
 import math
 
@@ -31,12 +31,27 @@ def sheen(scene, fur, engine, samples):
 
 
 @pytest.mark.render
+def test_fur_lit_from_behind_is_as_bright_as_principled_hair(blender):
+    # A sun behind the sphere, 45 degrees up: what reaches the camera of its light has gone through the
+    # strands (forward scattering), which a diffuse lobe about the skin gives only where the skin faces
+    # the sun. Measured before the transmission lobe: 0.06 of the reference's colour
+    scene, _skin, fur = lit_sphere(blender, "backlit", density=10000.0)
+    on = render_image(scene, size=SIZE, samples=3, engine="EEVEE", linear=True)
+    reference, _ = principled_reference(blender, scene, fur, SIZE, samples=32, segments=6)
+    _apart, coat, ref = against_principled(on, metrics.luminance(on[..., :3]), reference, sphere_normals(scene, SIZE))
+    ratio = float(metrics.luminance(coat) / metrics.luminance(ref))
+    print(f"backlit: colour {ratio:.2f} of Principled Hair's")
+    assert 0.8 <= ratio <= 1.2, ratio
+
+
+@pytest.mark.render
 @pytest.mark.parametrize("light", ["sun", "hdri"])
 def test_the_coat_is_lit_where_principled_hair_has_its_highlight(blender, light):
     # The reference is physical: the same strands as curves, Blender's Principled Hair (Chiang) in
     # Cycles, coloured root to tip as the coat. Under a sun and under the HDRI alone the coat's sheen
-    # sits within 30 degrees of the reference's highlight on the sphere; under the sun the fur's mean
-    # linear colour is within 20 % of the reference's (under the HDRI it is not: see docs/how-it-works.md)
+    # sits within 30 degrees of the reference's highlight on the sphere, and the fur's mean linear
+    # colour is within 20 % of the reference's (the HDRI's sun is behind the sphere: its light reaches
+    # the camera through the strands, and the sky lights the fur from all round)
     scene, skin, fur = lit_sphere(blender, light, density=10000.0)   # sparser strands leave the reference's highlight to noise
     if light == "hdri":
         assert [n for n in fur.pelt.lights.nodes if n.label == "World light direction"]   # the HDRI's sun, fed like a lamp
@@ -44,16 +59,16 @@ def test_the_coat_is_lit_where_principled_hair_has_its_highlight(blender, light)
     normals = sphere_normals(scene, SIZE)
     on_sphere = np.isfinite(normals).all(axis=-1) & (on[..., 3] > 0.5)
     lit = metrics.luminance(on[..., :3])[on_sphere].mean()
-    # a sheen (with no light the two renders are the same: exactly 0)
-    assert highlight[on_sphere].mean() > 0.02 * lit, (highlight[on_sphere].mean(), lit)
+    # a sheen (with no light the two renders are the same: exactly 0). The HDRI's sun is behind the
+    # sphere, where the highlight is weak, and the sky around it is not relit as sheen: 0.6 % of the fur
+    assert highlight[on_sphere].mean() > 0.003 * lit, (highlight[on_sphere].mean(), lit)
     reference, _ = principled_reference(blender, scene, fur, SIZE, samples=32, segments=6)
     apart, coat, ref = against_principled(on, highlight, reference, normals)
     ratio = float(metrics.luminance(coat) / metrics.luminance(ref))
     print(f"{light}: sheen {highlight[on_sphere].mean():.4f} of fur {lit:.4f}; highlight {apart:.1f} degrees from "
           f"Principled Hair's; colour {ratio:.2f} of its")
     assert apart < 30.0, apart
-    if light == "sun":
-        assert 0.8 <= ratio <= 1.2, ratio
+    assert 0.8 <= ratio <= 1.2, ratio
 
 
 @pytest.mark.render
@@ -120,3 +135,41 @@ def test_the_sheen_follows_the_world_when_it_changes(blender):
     scene.world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
     bpy.context.view_layer.update()
     assert world_lights() == []
+
+
+def test_the_ambient_light_follows_the_world_when_it_changes(blender):
+    # no render: the lights group's ambient irradiance (its nine polynomial terms' RGB, in the nodes)
+    # is pi times a plain world's colour on every surface, follows its colour, turns with an HDRI's
+    # Mapping node as its light does, and is gone with the world's strength
+    import bpy
+    from furgen.environment import irradiance
+    scene, skin, fur = lit_sphere(blender, "plain")
+    background = scene.world.node_tree.nodes["Background"]
+
+    def ambient():
+        nodes = fur.pelt.lights.nodes
+        constant = [n for n in nodes if n.label == "Ambient constant"]
+        if not constant:
+            return None
+        terms = [n for n in nodes if n.label == "Ambient term"]
+        return [tuple(i.default_value for i in n.inputs[:3]) for n in constant + terms]
+
+    background.inputs["Color"].default_value = (0.3, 0.2, 0.1, 1.0)
+    background.inputs["Strength"].default_value = 2.0
+    bpy.context.view_layer.update()
+    assert ambient() == [pytest.approx((0.6 * math.pi, 0.4 * math.pi, 0.2 * math.pi), rel=1e-5)]
+    hdri_world(scene, HDRI, turn_degrees=0.0)
+    bpy.context.view_layer.update()
+    shaders = blender.shaders.world
+    _, still = shaders.light(scene)
+    scene.world.node_tree.nodes["Mapping"].inputs["Rotation"].default_value[2] = math.radians(90.0)
+    bpy.context.view_layer.update()
+    _, turned = shaders.light(scene)
+    # the texture is looked up at R d: the light once on a surface facing n is now on one facing R^T n
+    n = np.array([[0.6, 0.0, 0.8], [0.0, -1.0, 0.0]])
+    quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(irradiance(turned, n @ quarter), irradiance(still, n), rtol=1e-3)
+    assert len(ambient()) > 1   # the city's light is not the same from every side
+    scene.world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
+    bpy.context.view_layer.update()
+    assert ambient() is None
