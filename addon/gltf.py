@@ -16,6 +16,7 @@ import bpy
 
 from ..furgen import export as X
 from .. import attributes as A
+from ..shaders import materials as M
 from . import images as B
 from .arrays import attribute, pixels
 from .coat import textures as T, variants as VR
@@ -85,6 +86,11 @@ def _extras(mat, fur, height, sheen):
     mat["pelt_kind"] = "shell" if height is not None else "fin"
     mat["pelt_shell_fade_angle"] = float(s.shell_fade_angle)   # radians: what an engine's angle fade needs
     mat["pelt_fin_fade_angle"] = float(s.fin_fade_angle)
+    # the live materials' light through the strands and ambient gain (shaders.materials), for the same light
+    mat["pelt_transmission"] = M.TT_STRENGTH
+    mat["pelt_forward"] = M.TT_FORWARD
+    mat["pelt_terminator"] = M.TT_TERMINATOR
+    mat["pelt_ambient_gain"] = M.AMBIENT_GAIN
     if height is not None:
         mat["pelt_height"] = height                  # 0 skin, 1 top shell; fins: their texture's v
 

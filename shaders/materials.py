@@ -31,13 +31,16 @@ _EPS = 1e-6
 # - AMBIENT_GAIN: how much more strongly the colour takes the world's ambient light than a lamp's. A
 #   hair volume takes light from all round deeper and more often than a lamp's from one side, which it
 #   shadows: under a uniform world Principled Hair's fur gave 3.0x what it gave under issue 24's sun at
-#   every colour from 0.03 to 0.8, the coat's diffuse lobe 1.4-1.6x. 3.2 brings the bear's coat to
-#   0.95 of the reference under a white world (the skin between the strands takes no gain).
+#   every colour from 0.03 to 0.8, the coat's diffuse lobe 1.4-1.6x (the skin between the strands
+#   takes no gain, so the coat needs more than their ratio).
 # - TT_STRENGTH, TT_FORWARD: the light a strand passes on forwards (see _transmission). With none, a
-#   sun behind the sphere gave the coat 0.06 of the reference's light; with these, a sun in front, to
-#   the side, behind and above-behind all give 0.9-1.0.
-AMBIENT_GAIN = 3.2
-TT_STRENGTH = 12.0
+#   sun behind the sphere gave the coat 0.06 of the reference's light; a lobe about the light's
+#   direction kept suns in front, to the side, behind and above-behind within 10 % of each other.
+# Both are set so that the coat sits within 20 % of the reference at 64 px (the tests: sun 0.97,
+# behind 1.00, the city HDRI 0.98) and at 128 px with the bear's defaults (the benchmark: 0.86, 0.91,
+# 0.80): the coat comes out darker against the reference at the higher resolution.
+AMBIENT_GAIN = 3.8
+TT_STRENGTH = 13.0
 TT_FORWARD = 4.0
 TT_TERMINATOR = 0.15
 

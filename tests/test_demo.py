@@ -108,8 +108,8 @@ def test_the_demo_shows_the_sheen_across_the_head_and_body_as_the_head_turns(ble
     # Issue 24: the sheen (Sheen 0.6 minus 0, identical samples, linear light) reads across the body,
     # not only at the rim, and moves on the head as it turns. The demo's own scene: its stage with the
     # key raised and the coat combed flatter. Measured at 96 px (frames 1 and 2): the benchmarks' scene
-    # (--as-measured) has 7 % of the fur's light in the sheen, 12-14 % of that inside the rim; this one
-    # 29-30 %, 45-49 % inside. The flatter comb alone gives 25-26 %, and puts the band low on the body
+    # (--as-measured) has 6-7 % of the fur's light in the sheen, 12-14 % of that inside the rim; this
+    # one 28 %, 45-49 % inside. The flatter comb alone gives 24 %, and puts the band low on the body
     # (its sheen's height on the body 0.38-0.41, 0 the feet, 1 the head's top); the raised key brings
     # it across the middle (0.47-0.49). (Before the world's ambient and the light through the strands
     # lit the fur too, the shares were 14-15 % and 49-50 %.)
@@ -135,7 +135,7 @@ def test_the_demo_shows_the_sheen_across_the_head_and_body_as_the_head_turns(ble
         inside = sheen[inner].sum() / sheen[body].sum()
         rows = np.flatnonzero(body.any(axis=1))
         height = ((np.nonzero(body)[0] * sheen[body]).sum() / sheen[body].sum() - rows[0]) / (rows[-1] - rows[0])
-        assert share > 0.27 and inside > 0.35 and height > 0.44, (frame, share, inside, height)
+        assert share > 0.25 and inside > 0.35 and height > 0.44, (frame, share, inside, height)
         sheens.append(sheen)
         bodies.append(body)
     rows = np.flatnonzero(bodies[0].any(axis=1))

@@ -201,3 +201,44 @@ def test_the_modules_sheen_follows_the_light_as_eevees_does(blender, tmp_path):
 
 def _linear(srgb):
     return np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+
+
+def test_the_modules_light_through_the_strands_and_ambient_light_follow_eevees(blender, tmp_path):
+    # The fur lit by a sun behind the sphere, and by a uniform ambient light alone, each over the same
+    # engine's fur lit by the sun in front (which cancels what the engines do differently anyway): the
+    # module's within 30 % of EEVEE's live coat (measured 0.99 and 0.89). Without the two terms the
+    # module's backlit fur had 0.11 of its front-lit light, EEVEE's 1.27
+    import bpy
+    from devtools.scenes import black_world
+    scene, _skin, fur = furry_sphere(shells=16)
+    black_world(scene)
+    sun = next(o for o in scene.objects if o.type == "LIGHT")
+    path = tmp_path / "coat.glb"
+    export(blender, fur, path, fins=True)
+    radiance = 0.3   # the uniform world's; three's hemisphere light of pi times it gives the same irradiance
+    cases = {"front": None, "behind": (math.radians(-45.0), 0.0, 0.0), "ambient": "world"}
+    eevee, lights = {}, {}
+    for name, how in cases.items():
+        if how == "world":
+            sun.hide_render = True
+            for node in scene.world.node_tree.nodes:
+                if node.bl_idname == "ShaderNodeBackground":
+                    node.inputs["Color"].default_value = (radiance, radiance, radiance, 1.0)
+            lights[name] = [{"type": "hemisphere", "sky": [1, 1, 1], "ground": [1, 1, 1], "intensity": math.pi * radiance}]
+        else:
+            if how is not None:
+                sun.rotation_euler = how
+            lights[name] = E.lights(scene)
+        bpy.context.view_layer.update()
+        eevee[name] = render_image(scene, size=SIZE, samples=4, linear=True, shadows=False)
+    rendered = three(scene, path, jobs=[{"module": True, "lights": lights[name]} for name in cases])
+    module = {name: _linear(img[..., :3]) for name, (img, _) in zip(cases, rendered)}
+    fur_px = {name: (eevee[name][..., 3] > 0.5) & (img[..., 3] > 0.5) for name, (img, _) in zip(cases, rendered)}
+
+    def mean(images, name):
+        return float(metrics.luminance(images[name][..., :3])[fur_px[name]].mean())
+
+    for name in ("behind", "ambient"):
+        ours, theirs = mean(module, name) / mean(module, "front"), mean(eevee, name) / mean(eevee, "front")
+        print(f"{name} over front: module {ours:.3f}, EEVEE {theirs:.3f}")
+        assert 0.7 <= ours / theirs <= 1.3, (name, ours, theirs)

@@ -72,6 +72,26 @@ def test_the_coat_is_lit_where_principled_hair_has_its_highlight(blender, light)
 
 
 @pytest.mark.render
+def test_the_worlds_fill_does_not_brighten_the_sheen(blender):
+    # The sheen goes in as a colour relit by all the light the fur takes, the world's too: divided by
+    # the lamps' irradiance alone, a grey world (here about a third of the sun's light on a surface
+    # facing it) relit it half as bright again, most where the sun grazes the skin
+    import bpy
+    scene, _skin, fur = lit_sphere(blender, "sun")
+    alone, on = sheen(scene, fur, "EEVEE", samples=3)
+    fur_px = on[..., 3] > 0.5
+    for node in scene.world.node_tree.nodes:
+        if node.bl_idname == "ShaderNodeBackground":
+            node.inputs["Color"].default_value = (0.5, 0.5, 0.5, 1.0)
+    bpy.context.view_layer.update()
+    filled, lit = sheen(scene, fur, "EEVEE", samples=3)
+    assert metrics.luminance(lit[..., :3])[fur_px].mean() > 2 * metrics.luminance(on[..., :3])[fur_px].mean()   # the fill lights the fur
+    ratio = float(filled[fur_px].sum() / alone[fur_px].sum())
+    print(f"sheen with the grey world: {ratio:.2f} of the sun's alone")
+    assert 0.85 <= ratio <= 1.15, ratio
+
+
+@pytest.mark.render
 def test_the_worlds_light_is_found_where_cycles_lights_a_matte_sphere(blender):
     # One bright spot in an environment image turned 90 degrees by a Mapping node: the light Pelt finds
     # (image mapping and turn) is where Cycles lights a matte sphere, not its mirror image

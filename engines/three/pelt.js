@@ -14,7 +14,10 @@
 // - the fins' chord weight: a fin's coverage is 1 - (1 - alpha)^w, w the vertex attribute _FIN_WEIGHT;
 // - the sheen: the lookup texture (*_lut.png, its name in the material extra pelt_lut) read at
 //   (T.L, T.V) for each directional and point light, T the vertex attribute _HAIR_TANGENT, replacing
-//   the view-independent average that the export baked into the base colour (pelt_sheen_in_base_color).
+//   the view-independent average that the export baked into the base colour (pelt_sheen_in_base_color);
+// - light through the strands for each directional and point light, and the ambient light (three's
+//   ambient, hemisphere and probe lights) taken pelt_ambient_gain times as strongly as a lamp's
+//   (extras pelt_transmission, pelt_forward, pelt_terminator, pelt_ambient_gain).
 // Fins come only in an export made with Fins on (a node with the extra pelt_fins); `fins: false`
 // hides them. Without this module a stock importer shows the shells alone, which already read as fur.
 
@@ -47,6 +50,10 @@ uniform float peltSheenAverage;
 uniform float peltSelfShadow;
 uniform float peltHeight;
 uniform float peltFadeSine;
+uniform float peltTransmission;
+uniform float peltForward;
+uniform float peltTerminator;
+uniform float peltAmbientGain;
 varying vec3 vPeltNormal;
 varying vec3 vPeltTangent;
 #ifdef PELT_FIN
@@ -57,6 +64,13 @@ varying float vPeltFinWeight;
 float peltLobe(float u, float v) {
   vec3 t = texture2D(peltLut, vec2(u, v) * 0.5 + 0.5).rgb;
   return t.g + 0.5 * t.b;
+}
+
+// light through the strands, per unit of the light's colour: what a strand catches of it, sent on
+// towards the viewer about the light's own direction, fading out at the skin's terminator
+float peltThrough(vec3 toLight, vec3 T, vec3 N, vec3 V) {
+  float caught = length(toLight - dot(T, toLight) * T);
+  return caught * exp(-peltForward * (1.0 + dot(toLight, V))) * clamp(dot(N, toLight) / peltTerminator, 0.0, 1.0);
 }
 `;
 
@@ -82,6 +96,7 @@ const FRAGMENT_BODY = /* glsl */ `
   float tv = dot(pT, pV);
   vec3 sheen = vec3(0.0);
   vec3 irradiance = vec3(0.0);
+  vec3 through = vec3(0.0);
 #if NUM_DIR_LIGHTS > 0
   #pragma unroll_loop_start
   for (int i = 0; i < NUM_DIR_LIGHTS; i++) {
@@ -90,6 +105,7 @@ const FRAGMENT_BODY = /* glsl */ `
       vec3 e = directionalLights[i].color * max(dot(pN, toLight), 0.0);
       sheen += e * peltLobe(dot(pT, toLight), tv);
       irradiance += e;
+      through += directionalLights[i].color * peltThrough(toLight, pT, pN, pV);
     }
   }
   #pragma unroll_loop_end
@@ -100,16 +116,36 @@ const FRAGMENT_BODY = /* glsl */ `
     {
       vec3 offset = pointLights[i].position + vViewPosition;
       vec3 toLight = normalize(offset);
-      vec3 e = pointLights[i].color * max(dot(pN, toLight), 0.0)
-             * getDistanceAttenuation(length(offset), pointLights[i].distance, pointLights[i].decay);
+      vec3 light = pointLights[i].color * getDistanceAttenuation(length(offset), pointLights[i].distance, pointLights[i].decay);
+      vec3 e = light * max(dot(pN, toLight), 0.0);
       sheen += e * peltLobe(dot(pT, toLight), tv);
       irradiance += e;
+      through += light * peltThrough(toLight, pT, pN, pV);
     }
   }
   #pragma unroll_loop_end
 #endif
-  vec3 ratio = sheen / max(irradiance, vec3(1e-6));
-  diffuseColor.rgb = max(diffuseColor.rgb + shade * (peltSheenStrength * ratio - peltSheenAverage), 0.0);
+  // the ambient light on the skin, as three relights it (its own units: a lamp's irradiance is
+  // colour x N.L, and both go through the same Lambert lobe)
+  vec3 ambient = getAmbientLightIrradiance(ambientLightColor);
+#if defined( USE_LIGHT_PROBES )
+  ambient += getLightProbeIrradiance(lightProbe, pN);
+#endif
+#if NUM_HEMI_LIGHTS > 0
+  #pragma unroll_loop_start
+  for (int i = 0; i < NUM_HEMI_LIGHTS; i++) {
+    ambient += getHemisphereLightIrradiance(hemisphereLights[i], pN);
+  }
+  #pragma unroll_loop_end
+#endif
+  vec3 lit = irradiance + ambient;
+  vec3 floored = max(lit, vec3(1e-6));
+  // the exported colour holds the shade and the averaged sheen: the hair's own colour is what is left
+  vec3 hair = max(diffuseColor.rgb - shade * peltSheenAverage, 0.0);
+  vec3 gain = (irradiance + peltAmbientGain * ambient + 1e-6) / (lit + 1e-6);
+  vec3 ratio = sheen / floored;
+  diffuseColor.rgb = max(hair * gain + shade * peltSheenStrength * ratio
+                         + hair / max(shade, 1e-4) * peltTransmission * through / floored, 0.0);
 }
 `;
 
@@ -134,6 +170,11 @@ function patch(material, lut, sheenScale) {
     peltSelfShadow: { value: x.pelt_self_shadow ?? 1.0 },
     peltHeight: { value: x.pelt_height ?? 1.0 },
     peltFadeSine: { value: Math.sin(fin ? x.pelt_fin_fade_angle ?? 0.0 : x.pelt_shell_fade_angle ?? 0.0) },
+    // (an export from before these extras: no light through the strands, no ambient gain)
+    peltTransmission: { value: x.pelt_transmission ?? 0.0 },
+    peltForward: { value: x.pelt_forward ?? 4.0 },
+    peltTerminator: { value: x.pelt_terminator ?? 0.15 },
+    peltAmbientGain: { value: x.pelt_ambient_gain ?? 1.0 },
   };
   material.userData.peltUniforms = uniforms;
   material.defines = { ...(material.defines || {}), ...(fin ? { PELT_FIN: "" } : {}) };
