@@ -629,14 +629,15 @@ PROBES = [
           "  float coverage = 1.0 - pow(max(1.0 - diffuseColor.a, ${FLOOR}), vPeltFinWeight);", "  float coverage = diffuseColor.a;",
           ("tests/test_engine.py::test_the_modules_fades_and_chord_weight_follow_the_live_coat_where_the_skin_curves",)),
     Probe("pelt.js takes the sheen's T.L along the light's travel", "engines/three/pelt.js",
-          "      sheen += e * peltLobe(dot(pT, toLight), tv);\n      irradiance += e;\n    }\n  }\n  #pragma unroll_loop_end\n#endif\n#if NUM_POINT",
-          "      sheen += e * peltLobe(-dot(pT, toLight), tv);\n      irradiance += e;\n    }\n  }\n  #pragma unroll_loop_end\n#endif\n#if NUM_POINT",
+          "      sheen += e * peltLobe(dot(pT, toLight), tv);\n      irradiance += e;\n      through += directionalLights",
+          "      sheen += e * peltLobe(-dot(pT, toLight), tv);\n      irradiance += e;\n      through += directionalLights",
           ("tests/test_engine.py::test_the_modules_sheen_follows_the_light_as_eevees_does",)),
     Probe("pelt.js's unrolled lights share one scope", "engines/three/pelt.js",
           "    {   // (a scope of its own: three unrolls the loop into one block)\n"
           "      vec3 toLight = directionalLights[i].direction;\n"
           "      vec3 e = directionalLights[i].color * max(dot(pN, toLight), 0.0);\n"
-          "      sheen += e * peltLobe(dot(pT, toLight), tv);\n      irradiance += e;\n    }\n",
+          "      sheen += e * peltLobe(dot(pT, toLight), tv);\n      irradiance += e;\n"
+          "      through += directionalLights[i].color * peltThrough(toLight, pT, pN, pV);\n    }\n",
           "      vec3 toLight = directionalLights[i].direction;\n"
           "      vec3 e = directionalLights[i].color * max(dot(pN, toLight), 0.0);\n"
           "      sheen += e * peltLobe(dot(pT, toLight), tv);\n      irradiance += e;\n",
