@@ -74,7 +74,8 @@ SH_TERMS = len(_SH_TERMS)
 
 
 def sh_polynomials(normals) -> np.ndarray:
-    """The nine polynomials of :data:`ambient` coefficients at unit ``normals`` (..., 3): (..., 9)."""
+    """The nine polynomials that ambient coefficients (see :func:`irradiance`) weigh, at unit
+    ``normals`` (..., 3): (..., 9)."""
     n = np.asarray(normals, np.float64)
     return np.stack([f(n[..., 0], n[..., 1], n[..., 2]) for f, _, _ in _SH_TERMS], axis=-1)
 

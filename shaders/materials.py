@@ -288,8 +288,9 @@ def lights_group(name: str, lut_image, scene, existing=None):
     sheen_total = irradiance_total = through_total = None
     for to_light, colour, strength in sources:
         u = t.vmath("DOT_PRODUCT", tangent, to_light, out="Value")
-        term, irradiance = _light_terms(t, lut_image, u, v, normal, to_light, colour, strength)
-        through = _transmission(t, tangent, u, to_light, geom.outputs["Incoming"], normal, colour, strength)
+        cosine = t.math("MAXIMUM", t.vmath("DOT_PRODUCT", normal, to_light, out="Value"), 0.0)   # N.L, shared by both
+        term, irradiance = _light_terms(t, lut_image, u, v, cosine, colour, strength)
+        through = _transmission(t, tangent, u, to_light, geom.outputs["Incoming"], cosine, colour, strength)
         sheen_total = term if sheen_total is None else t.vmath("ADD", sheen_total, term)
         irradiance_total = irradiance if irradiance_total is None else t.vmath("ADD", irradiance_total, irradiance)
         through_total = through if through_total is None else t.vmath("ADD", through_total, through)
@@ -327,28 +328,28 @@ def _ambient_irradiance(t, coefficients, normal):
     return t.vmath("MAXIMUM", total, (0.0, 0.0, 0.0))
 
 
-def _transmission(t, tangent, u, to_light, view, normal, colour, strength):
+def _transmission(t, tangent, u, to_light, view, cosine, colour, strength):
     """One light's forward scattering through the fur: what a strand catches of it (its irradiance
     across the strand, |L - (T.L) T|), sent on towards the viewer in a lobe about the light's own
     direction (a von Mises-Fisher lobe of concentration TT_FORWARD, 1 straight through, L.V = -1).
     It stands in for Marschner's TT lobe and the forward-scattered light of a hair volume, which a
     backlit coat's diffuse lobe about the skin lacks (see TT_STRENGTH). It does not fall with N.L:
     Principled Hair lit from behind is as bright at the terminator as square on; it fades out over the
-    last TT_TERMINATOR of N.L, where the renderer's own N.L, which relights it, reaches 0."""
+    last TT_TERMINATOR of N.L (``cosine``, clamped at 0), where the renderer's own N.L, which
+    relights it, reaches 0."""
     across = t.vmath("SUBTRACT", to_light, t.vmath("SCALE", tangent, scale=u))
     caught = t.math("MULTIPLY", t.vmath("LENGTH", across, out="Value"), strength)
     forward = t.math("EXPONENT", t.math("MULTIPLY", t.math("ADD", t.vmath("DOT_PRODUCT", to_light, view, out="Value"), 1.0), -TT_FORWARD))
-    fade = t.math("DIVIDE", t.vmath("DOT_PRODUCT", normal, to_light, out="Value"), TT_TERMINATOR, clamp=True)
+    fade = t.math("DIVIDE", cosine, TT_TERMINATOR, clamp=True)
     return t.vmath("SCALE", colour, scale=t.math("MULTIPLY", t.math("MULTIPLY", caught, forward), fade))
 
 
-def _light_terms(t, lut_image, u, v, normal, to_light, colour, strength):
-    """One light's sheen (the lookup texture's lobe times its unshadowed irradiance on the skin) and
-    that irradiance, per colour channel."""
+def _light_terms(t, lut_image, u, v, cosine, colour, strength):
+    """One light's sheen (the lookup texture's lobe times its unshadowed irradiance on the skin, whose
+    N.L clamped at 0 is ``cosine``) and that irradiance, per colour channel."""
     rgb = t.node("ShaderNodeSeparateColor")
     t.link(_lut_bilinear(t, lut_image, u, v), rgb.inputs[0])
     lobe = t.math("MULTIPLY_ADD", rgb.outputs[2], 0.5, rgb.outputs[1])   # primary + half the secondary
-    cosine = t.math("MAXIMUM", t.vmath("DOT_PRODUCT", normal, to_light, out="Value"), 0.0)
     irradiance = t.vmath("SCALE", colour, scale=t.math("MULTIPLY", cosine, strength))
     return t.vmath("SCALE", irradiance, scale=lobe), irradiance
 
