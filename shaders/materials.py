@@ -30,9 +30,9 @@ _EPS = 1e-6
 # bear coat (benchmarks/tradeoff.py --shading; docs/how-it-works.md, *Light like hair*):
 # - AMBIENT_GAIN: how much more strongly the colour takes the world's ambient light than a lamp's. A
 #   hair volume takes light from all round deeper and more often than a lamp's from one side, which it
-#   shadows: under a uniform world Principled Hair's fur gave 3.0x what it gave under issue 24's sun at
-#   every colour from 0.03 to 0.8, the coat's diffuse lobe 1.4-1.6x (the skin between the strands
-#   takes no gain, so the coat needs more than their ratio).
+#   shadows: measured ad hoc (stop 39), under a uniform world Principled Hair's fur gave 3.0x what it
+#   gave under issue 24's sun at every colour from 0.03 to 0.8, the coat's diffuse lobe 1.4-1.6x (the
+#   skin between the strands takes no gain, so the coat needs more than their ratio).
 # - TT_STRENGTH, TT_FORWARD: the light a strand passes on forwards (see _transmission). With none, a
 #   sun behind the sphere gave the coat 0.06 of the reference's light; a lobe about the light's
 #   direction kept suns in front, to the side, behind and above-behind within 10 % of each other.
