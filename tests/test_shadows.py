@@ -133,7 +133,7 @@ def _stage(height):
 @pytest.mark.parametrize("engine", ["EEVEE", "CYCLES"])
 def test_proxy_shadows_the_ground_not_the_coat(engine):
     # the proxy's shadow on the ground reaches past the skin's, most of the way to the full coat's
-    # (more than half its extra shadowed pixels: 70 of 105 seen in EEVEE, 68 of 120 in Cycles), and the
+    # (more than half its extra shadowed ground pixels: 68 of 90 seen in EEVEE, 65 of 109 in Cycles), and the
     # coat's lit side looks as it does with no fur shadows: the proxy does not shadow the coat it stands for
     scene, s, fur = _stage(0.35)
     samples = 4 if engine == "EEVEE" else 16
@@ -148,8 +148,11 @@ def test_proxy_shadows_the_ground_not_the_coat(engine):
     none, proxy, full = shots["NONE"], shots["PROXY"], shots["FULL"]
     assert abs(lum_of(proxy)[coat].mean() / lum_of(none)[coat].mean() - 1.0) < 0.06
 
-    def shadowed(im):   # the lower part of the frame (row 0 is the bottom): ground, its shadow, the sphere
-        low = lum_of(im)[:28]
+    ground_px = ~coat[:28]   # the lower part of the frame (row 0 is the bottom), the ground only: Full's
+    # shadow of the coat on itself is not the ground's shadow, and it moves with the coat's shading
+
+    def shadowed(im):
+        low = lum_of(im)[:28][ground_px]
         return int((low < 0.4 * np.percentile(low, 95)).sum())
 
     extra, proxy_extra = shadowed(full) - shadowed(none), shadowed(proxy) - shadowed(none)
