@@ -9,6 +9,7 @@ BASE_NORMAL = "pelt_base_normal"  # point vector: the surface normal under this 
 UV = "pelt_uv"                    # corner 2-D vector: texture coordinates in tiles
 DENSITY = "pelt_density"          # point float: density mask value (1 where there is no mask)
 LIFT = "pelt_lift"                # point vector, inside the node tree only: offset of the top shell
+REACH = "pelt_reach"              # point float, inside the coat's own group only: the length of pelt_lift (which is along pelt_tangent)
 NEED = "pelt_need"                # point float, measure mode only: the shell count the camera wants
 VERTEX = "pelt_vertex"            # point int, with motion only: the surface vertex a coat vertex grows from
 FIN_WEIGHT = "pelt_fin_weight"    # point float, on fins: the grazing chord's share, sqrt(R) over the skin's mean (mean 1)

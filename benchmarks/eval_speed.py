@@ -56,7 +56,7 @@ def cut_at(wrapper, stage):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--rounds", type=int, default=9, help="alternating rounds per case")
+    ap.add_argument("--rounds", type=int, default=21, help="alternating rounds per case (single evaluations vary by tens of percent here)")
     ap.add_argument("--segments", type=int, default=400, help="sphere segments (rings: 5/8 of them)")
     ap.add_argument("--out", type=Path, default=None, help="where the report goes (default benchmarks/results)")
     args = ap.parse_args(argv)
@@ -93,11 +93,12 @@ def main(argv=None):
                     coat_t.append(tc)
                     arr_t.append(ta)
             ratio = float(np.median(ratios))
+            low, high = np.percentile(ratios, [25, 75])
             tc, ta = float(np.median(coat_t)), float(np.median(arr_t))
             if fins:
                 verdicts.append(ratio <= GOAL)
             rows.append((shells, "every edge" if fins else "off", f"{n_coat:,}", f"{n_arr:,}", f"{tc:.3f}", f"{ta:.3f}",
-                         f"{tc / n_coat * 1e9:.0f}", f"{ta / n_arr * 1e9:.0f}", f"{ratio:.2f}×"))
+                         f"{tc / n_coat * 1e9:.0f}", f"{ta / n_arr * 1e9:.0f}", f"{ratio:.2f}×", f"{low:.2f}–{high:.2f}"))
             if fins:
                 parts = {}
                 for stage in ("Skin", "Fins", "Instances", "whole"):
@@ -117,11 +118,11 @@ def main(argv=None):
     met = "met" if all(verdicts) else "missed"
     report.line(f"A UV sphere of {skin:,} vertices, the bear preset at a fixed shell count, no camera (nothing culled); each "
                 f"evaluation follows a height change, the coat and the Array modifier (the same sphere, as many copies as "
-                f"shells) alternating, medians over {args.rounds} rounds. Goal: the coat at most {GOAL}× the Array "
+                f"shells) alternating, medians over {args.rounds} rounds (coat / Array: the median of the paired ratios, with their quartiles). Goal: the coat at most {GOAL}× the Array "
                 f"modifier's time with fins on every edge, at 16 and 64 shells: **{met}**.")
     report.line()
     report.table(["shells", "fins", "coat vertices", "Array vertices", "coat (s)", "Array (s)", "coat ns a vertex",
-                  "Array ns a vertex", "coat / Array"], rows)
+                  "Array ns a vertex", "coat / Array", "its quartiles"], rows)
     report.line()
     report.line("Where the coat's time goes (fins on every edge): its evaluation with the group's "
                 "output cut at one stage (medians, seconds), and the share of the whole that realising the instances "

@@ -228,13 +228,16 @@ PROBES = [
           ("tests/test_export.py::test_reimported_export_is_still_fur",)),
     # --- curves and the one hair direction --------------------------------------------------------
     Probe("direction field in object space", "addon/geometry/core.py",   # (a head turn about z keeps "down")
-          "    on_skin = t.vmath(\"ADD\", t.vmath(\"SCALE\", dpdu, scale=ux), t.vmath(\"SCALE\", dpdv, scale=uy))",
+          "    on_skin = t.vmath(\"ADD\", t.vmath(\"SCALE\", e1, scale=w1), t.vmath(\"SCALE\", e2, scale=w2))",
           "    on_skin = t.vmath(\"ADD\", (0.0, -1.0, 0.0), (0.0, 0.0, 0.0))",
           ("tests/test_curves.py::test_one_hair_direction_on_uv_islands_turned_apart",
            "tests/test_animation.py::test_the_hair_direction_turns_with_the_head")),
     Probe("direction field without the UV Jacobian's dv", "addon/geometry/core.py",
-          "    on_skin = t.vmath(\"ADD\", t.vmath(\"SCALE\", dpdu, scale=ux), t.vmath(\"SCALE\", dpdv, scale=uy))",
-          "    on_skin = t.vmath(\"ADD\", t.vmath(\"SCALE\", dpdu, scale=ux), t.vmath(\"SCALE\", dpdu, scale=uy))",
+          # (dP/du ux + dP/du uy: e1 by (ux + uy) - e2 ay (ux + uy))
+          "    w1 = t.math(\"MULTIPLY\", t.math(\"SUBTRACT\", t.math(\"MULTIPLY\", by, ux), t.math(\"MULTIPLY\", bx, uy)), orient)\n"
+          "    w2 = t.math(\"MULTIPLY\", t.math(\"SUBTRACT\", t.math(\"MULTIPLY\", ax, uy), t.math(\"MULTIPLY\", ay, ux)), orient)",
+          "    w1 = t.math(\"MULTIPLY\", t.math(\"MULTIPLY\", by, t.math(\"ADD\", ux, uy)), orient)\n"
+          "    w2 = t.math(\"MULTIPLY\", t.math(\"MULTIPLY\", t.math(\"MULTIPLY\", ay, -1.0), t.math(\"ADD\", ux, uy)), orient)",
           ("tests/test_workflow.py::test_paint_comb_starts_from_the_comb_angle_and_the_painted_direction_leans_the_coat",)),
     Probe("comb map's U and V swapped", "addon/geometry/core.py",
           "    t.link(cx, flat.inputs[\"X\"])\n    t.link(cy, flat.inputs[\"Y\"])",
@@ -761,9 +764,14 @@ PROBES = [
     Probe("Add Fur keeps quiet about the level the budget chose", "addon/operators.py",
           "            if budgeted and level:", "            if False:",
           ("tests/test_workflow.py::test_add_fur_says_when_the_vertex_budget_simplified_a_skin",)),
-    Probe("fins' u taken along the unnormalised edge", "addon/geometry/core.py",
-          '    along = t.vmath("SCALE", t.vmath("NORMALIZE", along), scale=t.math("DIVIDE", 1.0, I["Tile Size"]))',
-          '    along = t.vmath("SCALE", along, scale=t.math("DIVIDE", 1.0, I["Tile Size"]))',
+    Probe("shells lifted along the skin's normal instead of the lean", "addon/geometry/wrapper.py",
+          '    t.link(t.vmath("SCALE", named(t, A.TANGENT, "FLOAT_VECTOR").outputs["Attribute"], scale=reach), lift.inputs["Offset"])',
+          '    t.link(t.vmath("SCALE", named(t, A.BASE_NORMAL, "FLOAT_VECTOR").outputs["Attribute"], scale=reach), lift.inputs["Offset"])',
+          ("tests/test_geometry.py::test_shells_sit_at_slice_heights_leaning_along_the_hair",
+           "tests/test_geometry.py::test_the_demo_coat_keeps_its_pinned_positions")),
+    Probe("fins' u not in tiles", "addon/geometry/core.py",
+          't.math("ADD", t.math("DIVIDE", along, I["Tile Size"]), on_domain(t, rnd.outputs[1], "FACE"))',
+          't.math("ADD", along, on_domain(t, rnd.outputs[1], "FACE"))',
           ("tests/test_geometry.py::test_fins_stand_on_edges_with_uvs_along_them",)),
 ]
 

@@ -12,7 +12,7 @@ from . import cache, inputs as GI
 from .nodes import delete, named, on_domain, remove, sample, store, switch, xy
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 25  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 26  # bump when the tree changes: files made by older versions get rebuilt
 CORE_TAG = "pelt_core_version"   # the ID property that marks the core group (its name is for people)
 
 # the skin Simplify Skin made (the coat modifier's input geometry, handed on by the wrapper)
@@ -103,11 +103,9 @@ def _direction_field(t, geo, I, normal):
     ax, ay = xy(t, t.vmath("SUBTRACT", uv1, uv0))
     bx, by = xy(t, t.vmath("SUBTRACT", uv2, uv0))
     det = t.math("SUBTRACT", t.math("MULTIPLY", ax, by), t.math("MULTIPLY", bx, ay))
-    ok = t.math("GREATER_THAN", t.math("ABSOLUTE", det), 1e-12)
-    inv = t.math("DIVIDE", ok, t.math("MAXIMUM", t.math("ABSOLUTE", det), 1e-12))
-    inv = t.math("MULTIPLY", inv, t.math("SIGN", det))
-    dpdu = t.vmath("SCALE", t.vmath("SUBTRACT", t.vmath("SCALE", e1, scale=by), t.vmath("SCALE", e2, scale=ay)), scale=inv)
-    dpdv = t.vmath("SCALE", t.vmath("SUBTRACT", t.vmath("SCALE", e2, scale=ax), t.vmath("SCALE", e1, scale=bx)), scale=inv)
+    # the direction is normalised below, so the Jacobian's 1 / det enters only by its sign (0 where the
+    # corner's UVs have no area)
+    orient = t.math("MULTIPLY", t.math("GREATER_THAN", t.math("ABSOLUTE", det), 1e-12), t.math("SIGN", det))
     # the UV-space direction: the comb map's RG (0.5 = none), else the constant Comb Angle at full strength
     comb = named(t, I["Comb Map"], "FLOAT_VECTOR")
     painted = t.vmath("SUBTRACT", t.vmath("SCALE", comb.outputs["Attribute"], scale=2.0), (1.0, 1.0, 1.0))
@@ -121,7 +119,11 @@ def _direction_field(t, geo, I, normal):
     uv_dir = switch(t, "VECTOR", comb.outputs["Exists"], angle.outputs[0], flat.outputs[0])
     ux, uy = xy(t, uv_dir)
     strength = t.math("MINIMUM", t.vmath("LENGTH", uv_dir, out="Value"), 1.0)
-    on_skin = t.vmath("ADD", t.vmath("SCALE", dpdu, scale=ux), t.vmath("SCALE", dpdv, scale=uy))
+    # dP/du ux + dP/dv uy, gathered by edge: e1 (by ux - bx uy) + e2 (ax uy - ay ux), over det. Scalar
+    # weights first: the corners are the skin's largest domain, and a vector node costs three floats
+    w1 = t.math("MULTIPLY", t.math("SUBTRACT", t.math("MULTIPLY", by, ux), t.math("MULTIPLY", bx, uy)), orient)
+    w2 = t.math("MULTIPLY", t.math("SUBTRACT", t.math("MULTIPLY", ax, uy), t.math("MULTIPLY", ay, ux)), orient)
+    on_skin = t.vmath("ADD", t.vmath("SCALE", e1, scale=w1), t.vmath("SCALE", e2, scale=w2))
     unit = t.vmath("SCALE", t.vmath("NORMALIZE", on_skin), scale=strength)
     # the corners' mean direction, at their mean strength: averaging unit vectors that differ from
     # face to face would shorten the lean on a coarse mesh (evaluated on the corners, averaged to the
@@ -346,30 +348,22 @@ def _build_core(t: Tree):
     fins = store(t, extrude.outputs["Mesh"], A.HEIGHT, extrude.outputs["Top"], "FLOAT", "POINT")
     fins = store(t, fins, A.KIND, A.KIND_FIN, "INT", "FACE")
     # UVs: v up the fin (0 at the skin), u along the edge in tiles from the face's first corner, plus
-    # a random shift a fin. The quad's diagonal corners 0 and 2 always sit on the edge's two different
-    # skin vertices. What a face's four corners share (the edge's direction in tiles, and the offset
-    # that puts u = 0 at corner 0 plus the shift) is evaluated once a face: a corner only takes
-    # u = position . direction + offset.
+    # a random shift a fin. Every corner of the quad stands on one of the edge's two skin vertices (the
+    # extrusion has no offset), so u is the shift plus the corner's distance from the first corner's
+    # vertex, in tiles: only that vertex's position is looked up, once a face.
     fin_pos = t.node("GeometryNodeInputPosition").outputs[0]
     face = t.node("GeometryNodeInputIndex").outputs[0]   # on the face domain: the face's index
-
-    def corner_base(sort):
-        corners = t.node("GeometryNodeCornersOfFace")
-        t.link(face, corners.inputs["Face Index"])
-        corners.inputs["Sort Index"].default_value = sort
-        vert = t.node("GeometryNodeVertexOfCorner")
-        t.link(corners.outputs["Corner Index"], vert.inputs["Corner Index"])
-        return sample(t, fins, fin_pos, vert.outputs["Vertex Index"], "FLOAT_VECTOR")
-
-    p0 = corner_base(0)
-    along = t.vmath("SUBTRACT", corner_base(2), p0)
-    along = t.vmath("SCALE", t.vmath("NORMALIZE", along), scale=t.math("DIVIDE", 1.0, I["Tile Size"]))
+    corners = t.node("GeometryNodeCornersOfFace")
+    t.link(face, corners.inputs["Face Index"])
+    corners.inputs["Sort Index"].default_value = 0
+    vert = t.node("GeometryNodeVertexOfCorner")
+    t.link(corners.outputs["Corner Index"], vert.inputs["Corner Index"])
+    p0 = sample(t, fins, fin_pos, vert.outputs["Vertex Index"], "FLOAT_VECTOR")
     rnd = t.node("FunctionNodeRandomValue", data_type="FLOAT")
     t.link(face, rnd.inputs["ID"])
-    offset = t.math("SUBTRACT", rnd.outputs[1], t.vmath("DOT_PRODUCT", p0, along, out="Value"))
-    u = t.vmath("DOT_PRODUCT", fin_pos, on_domain(t, along, "FACE", "FLOAT_VECTOR"), out="Value")
+    along = t.vmath("DISTANCE", fin_pos, on_domain(t, p0, "FACE", "FLOAT_VECTOR"), out="Value")
     fuv = t.node("ShaderNodeCombineXYZ")
-    t.link(t.math("ADD", u, on_domain(t, offset, "FACE")), fuv.inputs["X"])
+    t.link(t.math("ADD", t.math("DIVIDE", along, I["Tile Size"]), on_domain(t, rnd.outputs[1], "FACE")), fuv.inputs["X"])
     t.link(named(t, A.HEIGHT).outputs["Attribute"], fuv.inputs["Y"])
     fins = store(t, fins, A.UV, fuv.outputs[0], "FLOAT2", "CORNER")
     fins = remove(t, fins, ("pelt_fin",))

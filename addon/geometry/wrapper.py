@@ -55,15 +55,23 @@ def wrapper_steps(name: str, shell_materials, fin_material, slices: int, depths=
     return tree
 
 
+def _reach_for_lift(t, geo):
+    """``geo`` with its lift (a vector along the hair direction, pelt_tangent) carried as its length: every
+    shell realises one float a vertex for it instead of three."""
+    lift = named(t, A.LIFT, "FLOAT_VECTOR").outputs["Attribute"]
+    return remove(t, store(t, geo, A.REACH, t.vmath("LENGTH", lift, out="Value"), "FLOAT", "POINT"), (A.LIFT,))
+
+
 def _build_wrapper(tree, shell_materials, fin_material, slices, depths):
     t, gi, go, core = around_core(tree)
     count, drawn = core.outputs["Count"], core.outputs["Drawn"]
     variants = t.node("GeometryNodeGeometryToInstance")
+    skin, fins = _reach_for_lift(t, core.outputs["Skin"]), _reach_for_lift(t, core.outputs["Fins"])
     # A multi-input socket lists its newest link first and makes instances in that order: link the
     # materials last to first so instance i carries material i, and check that it does.
     for mat in reversed(shell_materials):
         sm = t.node("GeometryNodeSetMaterial")
-        t.link(core.outputs["Skin"], sm.inputs["Geometry"])
+        t.link(skin, sm.inputs["Geometry"])
         sm.inputs["Material"].default_value = mat
         t.link(sm.outputs[0], variants.inputs[0])
     order = [link.from_node.inputs["Material"].default_value for link in variants.inputs[0].links]
@@ -136,7 +144,7 @@ def _build_wrapper(tree, shell_materials, fin_material, slices, depths):
     t.link(t.math("FLOOR", t.math("DIVIDE", t.math("ADD", slice_index, 0.5), float(A.SLICES_PER_IMAGE))), inst.inputs["Instance Index"])
     shells = remove(t, inst.outputs[0], ("pelt_slice",))
     fin_mat = t.node("GeometryNodeSetMaterial")
-    t.link(core.outputs["Fins"], fin_mat.inputs["Geometry"])
+    t.link(fins, fin_mat.inputs["Geometry"])
     fin_mat.inputs["Material"].default_value = fin_material
     as_instance = t.node("GeometryNodeGeometryToInstance")
     t.link(fin_mat.outputs[0], as_instance.inputs[0])
@@ -147,9 +155,9 @@ def _build_wrapper(tree, shell_materials, fin_material, slices, depths):
     t.link(join.outputs[0], real.inputs["Geometry"])
     lift = t.node("GeometryNodeSetPosition")      # shells by their height, fin tops by 1, fin roots by 0
     t.link(real.outputs[0], lift.inputs["Geometry"])
-    t.link(t.vmath("SCALE", named(t, A.LIFT, "FLOAT_VECTOR").outputs["Attribute"],
-                   scale=named(t, A.HEIGHT).outputs["Attribute"]), lift.inputs["Offset"])
-    coat = remove(t, lift.outputs[0], (A.LIFT,))
+    reach = t.math("MULTIPLY", named(t, A.REACH).outputs["Attribute"], named(t, A.HEIGHT).outputs["Attribute"])
+    t.link(t.vmath("SCALE", named(t, A.TANGENT, "FLOAT_VECTOR").outputs["Attribute"], scale=reach), lift.inputs["Offset"])
+    coat = remove(t, lift.outputs[0], (A.REACH,))
     # Pelt's shot scan reads the wanted count off the bare skin instead of building the coat.
     measured = store(t, core.outputs["Skin"], A.NEED, core.outputs["Need"], "FLOAT", "POINT")
     t.link(switch(t, "GEOMETRY", gi.outputs["Measure"], coat, measured), go.inputs["Geometry"])
