@@ -40,15 +40,42 @@ def texel_directions(height: int, width: int):
     return d, np.ascontiguousarray(solid)
 
 
-def _shrink(rgb: np.ndarray) -> np.ndarray:
-    """Box-filter to at most MAX_WIDTH texels across (whole blocks; the remainder is dropped)."""
-    factor = max(1, math.ceil(rgb.shape[1] / MAX_WIDTH))
-    if factor == 1:
-        return rgb
-    h, w = rgb.shape[0] // factor * factor, rgb.shape[1] // factor * factor
-    if h == 0:
-        return rgb.mean(axis=(0, 1), keepdims=True).repeat(1, 0)
-    return rgb[:h, :w].reshape(h // factor, factor, w // factor, factor, 3).mean(axis=(1, 3))
+BAND_TEXELS = 1 << 20   # texels of the image read into float64 at a time: an 8K HDRI never is, whole
+
+
+def srgb_decode(v: np.ndarray) -> np.ndarray:
+    """Display-encoded (sRGB) values to linear light, in the array's own precision."""
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+def _shrunk_rgb(radiance: np.ndarray, srgb: bool) -> np.ndarray:
+    """The image's RGB in linear light as float64, negatives taken as 0, box-filtered to at most
+    MAX_WIDTH texels across (whole blocks; the remainder is dropped), read a band of block rows at a
+    time so that no float64 copy of a large image is made. Refuses NaN or infinite values anywhere."""
+    h, w = radiance.shape[:2]
+    factor = max(1, math.ceil(w / MAX_WIDTH))
+    rows, cols = h // factor * factor, w // factor * factor
+    if factor > 1 and rows > 0:   # the remainder is dropped, but checked like the rest
+        for rest in (radiance[rows:, :, :3], radiance[:rows, cols:, :3]):
+            if not np.isfinite(rest).all():
+                raise ValueError("radiance: holds NaN or infinite values; allowed: finite values")
+
+    def linear(part):
+        part = (srgb_decode(part) if srgb else part).astype(np.float64)
+        if not np.isfinite(part).all():
+            raise ValueError("radiance: holds NaN or infinite values; allowed: finite values")
+        return np.maximum(part, 0.0, out=part)
+
+    if factor == 1 or rows == 0:   # a small image (or one lower than a block): read whole
+        rgb = linear(radiance[..., :3])
+        return rgb if factor == 1 else rgb.mean(axis=(0, 1), keepdims=True)
+    out = np.empty((rows // factor, cols // factor, 3))
+    band = max(1, BAND_TEXELS // (factor * cols))   # block rows a pass
+    for start in range(0, rows // factor, band):
+        stop = min(start + band, rows // factor)
+        part = linear(radiance[start * factor: stop * factor, :cols, :3])
+        out[start:stop] = part.reshape(stop - start, factor, cols // factor, factor, 3).mean(axis=(1, 3))
+    return out
 
 
 def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
@@ -115,9 +142,10 @@ def dominant_lights(radiance, count: int = 2, cone_degrees: float = 20.0, min_sh
     return world_light(radiance, count=count, cone_degrees=cone_degrees, min_share=min_share)[0]
 
 
-def world_light(radiance, count: int = 2, cone_degrees: float = 20.0, min_share: float = 0.1):
+def world_light(radiance, count: int = 2, cone_degrees: float = 20.0, min_share: float = 0.1, srgb: bool = False):
     """(:func:`dominant_lights`, ambient): the ambient is the irradiance of the light the dominant lights
-    leave, as coefficients (9, 3) of :func:`sh_polynomials` per colour channel (see :func:`irradiance`)."""
+    leave, as coefficients (9, 3) of :func:`sh_polynomials` per colour channel (see :func:`irradiance`).
+    ``srgb``: the values are display-encoded (a byte image), decoded before anything is averaged."""
     radiance = np.asarray(radiance)
     if radiance.ndim != 3 or radiance.shape[2] not in (3, 4) or radiance.shape[0] < 2 or radiance.shape[1] < 2:
         raise ValueError(f"radiance: shape {radiance.shape}; allowed: (height >= 2, width >= 2, 3 or 4)")
@@ -129,10 +157,7 @@ def world_light(radiance, count: int = 2, cone_degrees: float = 20.0, min_share:
         raise ValueError(f"cone_degrees: {cone_degrees}; allowed: 1 to 90")
     if not 0.0 <= float(min_share) <= 1.0:
         raise ValueError(f"min_share: {min_share}; allowed: 0 to 1")
-    rgb = radiance[..., :3].astype(np.float64)
-    if not np.isfinite(rgb).all():
-        raise ValueError("radiance: holds NaN or infinite values; allowed: finite values")
-    rgb = _shrink(np.maximum(rgb, 0.0))
+    rgb = _shrunk_rgb(radiance, bool(srgb))
     dirs, solid = texel_directions(*rgb.shape[:2])
     lum = rgb @ LUMINANCE
     ambient = _weighted_median(lum.ravel(), solid.ravel())

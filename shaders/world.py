@@ -84,12 +84,11 @@ def light(scene):
     if strength <= 0.0:
         return [], uniform_ambient((0.0, 0.0, 0.0))
     w, h = image.size
-    pixels = np.empty(w * h * image.channels, np.float32)
-    image.pixels.foreach_get(pixels)
+    pixels = np.empty(w * h * image.channels, np.float32)   # (bpy reads no part of an image: one float32
+    image.pixels.foreach_get(pixels)                          # copy, the size of Blender's own; no more)
     rgb = pixels.reshape(h, w, image.channels)[..., :3]
-    if not image.is_float and image.colorspace_settings.name == "sRGB":   # byte images read display-encoded
-        rgb = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
-    lights, ambient = world_light(rgb)
+    # byte images read display-encoded; decoded (like the rest, a band at a time) inside world_light
+    lights, ambient = world_light(rgb, srgb=not image.is_float and image.colorspace_settings.name == "sRGB")
     # the texture is looked up at R d: a light found at texture direction t lies at R^T t
     turn = np.array(rotation, dtype=np.float64)
     return ([(turn.T @ d, e * strength) for d, e in lights],

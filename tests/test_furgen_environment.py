@@ -67,6 +67,39 @@ def test_the_same_image_gives_the_same_lights_and_a_large_image_is_filtered_firs
     assert angle(a[0][0], (0.2, 0.9, 0.4)) < 1.5
 
 
+def test_a_large_image_is_read_a_band_at_a_time_and_gives_what_the_whole_image_gives(monkeypatch):
+    # an 8K HDRI is 400 MB as float32 RGB: a float64 copy of it (or two) would be 0.8-1.6 GB more. The
+    # image is box-filtered a band at a time, to the same numbers as filtering it whole (the band made
+    # small here, so that this image holds many)
+    import tracemalloc
+    from furgen import environment as E
+    monkeypatch.setattr(E, "BAND_TEXELS", 1 << 16)
+    img = sky(1024, 4096, ambient=0.2, suns=[((0.2, 0.9, 0.4), 3.0, 50.0)])   # 48 MB
+    img[3, 5, 1] = -2.0                                            # negatives count as 0, before filtering
+    tracemalloc.start()
+    try:
+        lights, ambient = world_light(img)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 0.1 * img.nbytes, peak   # a band's float64 copies, and the filtered image
+    factor = 4096 // E.MAX_WIDTH
+    whole = np.maximum(img.astype(np.float64), 0.0).reshape(1024 // factor, factor, E.MAX_WIDTH, factor, 3).mean(axis=(1, 3))
+    expect_lights, expect_ambient = world_light(whole)            # (already MAX_WIDTH across: read as it is)
+    assert np.array_equal(ambient, expect_ambient)
+    assert all(np.array_equal(x[0], y[0]) and np.array_equal(x[1], y[1]) for x, y in zip(lights, expect_lights))
+    assert len(lights) == len(expect_lights) == 1
+    # a byte image's values are decoded before they are averaged, band by band too
+    encoded = np.clip(img, 0.0, 1.0) ** (1 / 2.2)
+    decoded = E.srgb_decode(encoded)
+    got, want = world_light(encoded, srgb=True), world_light(decoded)
+    assert np.array_equal(got[1], want[1]) and np.array_equal(got[0][0][1], want[0][0][1])
+    # a NaN in the rows the filter drops is refused as anywhere else
+    img[1020, 7, 0] = np.nan                                       # 1023 rows: blocks of 16 drop the last 15
+    with pytest.raises(ValueError, match="radiance"):
+        world_light(img[:1023])
+
+
 @pytest.mark.parametrize("bad, name", [
     (np.zeros((8, 8)), "radiance"), (np.zeros((1, 8, 3)), "radiance"), (np.zeros((8, 8, 2)), "radiance"),
     (np.full((8, 8, 3), np.nan), "radiance"), ("sky", "radiance"),
