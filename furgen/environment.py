@@ -24,6 +24,8 @@ import math
 
 import numpy as np
 
+from .export import srgb_decode
+
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 MAX_WIDTH = 256   # the image is box-filtered to at most this width first: lights are wide, images are not
 
@@ -43,9 +45,9 @@ def texel_directions(height: int, width: int):
 BAND_TEXELS = 1 << 20   # texels of the image read into float64 at a time: an 8K HDRI never is, whole
 
 
-def srgb_decode(v: np.ndarray) -> np.ndarray:
-    """Display-encoded (sRGB) values to linear light, in the array's own precision."""
-    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+def _refuse_non_finite(values: np.ndarray) -> None:
+    if not np.isfinite(values).all():
+        raise ValueError("radiance: holds NaN or infinite values; allowed: finite values")
 
 
 def _shrunk_rgb(radiance: np.ndarray, srgb: bool) -> np.ndarray:
@@ -57,13 +59,11 @@ def _shrunk_rgb(radiance: np.ndarray, srgb: bool) -> np.ndarray:
     rows, cols = h // factor * factor, w // factor * factor
     if factor > 1 and rows > 0:   # the remainder is dropped, but checked like the rest
         for rest in (radiance[rows:, :, :3], radiance[:rows, cols:, :3]):
-            if not np.isfinite(rest).all():
-                raise ValueError("radiance: holds NaN or infinite values; allowed: finite values")
+            _refuse_non_finite(rest)
 
     def linear(part):
         part = (srgb_decode(part) if srgb else part).astype(np.float64)
-        if not np.isfinite(part).all():
-            raise ValueError("radiance: holds NaN or infinite values; allowed: finite values")
+        _refuse_non_finite(part)
         return np.maximum(part, 0.0, out=part)
 
     if factor == 1 or rows == 0:   # a small image (or one lower than a block): read whole

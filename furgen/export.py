@@ -24,6 +24,12 @@ def srgb_encode(linear: np.ndarray) -> np.ndarray:
     return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
 
 
+def srgb_decode(encoded: np.ndarray) -> np.ndarray:
+    """The sRGB transfer curve undone: display-encoded values to linear light, in the array's own
+    precision (no clamping: callers clamp where their values may leave [0, 1])."""
+    return np.where(encoded <= 0.04045, encoded / 12.92, ((encoded + 0.055) / 1.055) ** 2.4)
+
+
 def _hemisphere(count):
     """``count`` directions spread evenly over the upper hemisphere (+Z), equal solid angle each."""
     i = np.arange(count) + 0.5

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .export import srgb_decode
+
 __all__ = ["uv_density", "coat_vertex_count", "image_at_points"]
 
 
@@ -62,7 +64,7 @@ def image_at_points(rgba: np.ndarray, uvs: np.ndarray, corner_vertex: np.ndarray
     rgb = img[..., :3]
     if srgb:
         c = np.clip(rgb, 0.0, 1.0)
-        rgb = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+        rgb = srgb_decode(c).astype(np.float32)
     corner = ((rgb[y0, x0] * (1 - fx) + rgb[y0, x1] * fx) * (1 - fy)
               + (rgb[y1, x0] * (1 - fx) + rgb[y1, x1] * fx) * fy)
     count = np.bincount(corner_vertex, minlength=vertices).astype(np.float64)

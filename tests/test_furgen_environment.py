@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from furgen.export import srgb_decode
 from furgen.environment import dominant_lights, irradiance, rotate_ambient, texel_directions, uniform_ambient, world_light
 
 
@@ -91,7 +92,7 @@ def test_a_large_image_is_read_a_band_at_a_time_and_gives_what_the_whole_image_g
     assert len(lights) == len(expect_lights) == 1
     # a byte image's values are decoded before they are averaged, band by band too
     encoded = np.clip(img, 0.0, 1.0) ** (1 / 2.2)
-    decoded = E.srgb_decode(encoded)
+    decoded = srgb_decode(encoded)
     got, want = world_light(encoded, srgb=True), world_light(decoded)
     assert np.array_equal(got[1], want[1]) and np.array_equal(got[0][0][1], want[0][0][1])
     # a NaN in the rows the filter drops is refused as anywhere else

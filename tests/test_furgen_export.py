@@ -13,6 +13,8 @@ def test_srgb_encoding_matches_the_standard():
     # IEC 61966-2-1: linear 0.0031308 -> 0.04045 (the joint), 0.18 -> 0.4614, 1 -> 1; clamped outside
     got = X.srgb_encode(np.array([-1.0, 0.0, 0.0031308, 0.18, 1.0, 2.0]))
     assert got == pytest.approx([0.0, 0.0, 0.04045, 0.46135, 1.0, 1.0], abs=2e-5)
+    # and back (the environment and surface images' reading)
+    assert X.srgb_decode(np.array([0.0, 0.04045, 0.46135, 1.0])) == pytest.approx([0.0, 0.0031308, 0.18, 1.0], abs=2e-5)
 
 
 def test_shell_textures_keep_the_coats_coverage_per_texel_at_any_count():
