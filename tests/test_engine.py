@@ -111,7 +111,10 @@ def test_the_module_draws_the_live_coats_silhouette_and_fins_raise_its_fringe(bl
     # (transparent background in both): the silhouette, the see-through coverage, and the fringe
     # outside the skin, which the fins must bring closer to the live coat's than the shells alone
     scene, skin, fur = furry_sphere(shells=16)
-    live = render_image(scene, size=SIZE, samples=8, shadows=False)[..., 3]
+    # 6 samples: at 8, EEVEE on the software renderer took 106-118 s on this coat, against 18 s at 7
+    # (a stall, not the samples' own work: a plain material renders all 8 in 2 s), and 6 give the
+    # gates' figures within 2 % of 4 samples' (IoU 0.98, see-through ratio 1.00, fringe 0.86)
+    live = render_image(scene, size=SIZE, samples=6, shadows=False)[..., 3]
     fur.hide_render = True
     bare = render_image(scene, size=SIZE, samples=1, shadows=False)[..., 3] > 0.5
     fur.hide_render = False
@@ -171,6 +174,13 @@ def test_the_modules_fades_and_chord_weight_follow_the_live_coat_where_the_skin_
     assert shells[..., 3][outside].mean() == pytest.approx(live_shells[outside].mean(), rel=0.15)
 
 
+# One EEVEE sample for the sheen's direction: the second costs about 10 s on the software renderer (a
+# stall, not the sample's own work), and the blurred brightest direction moved by 2.5 degrees at most
+# against 4 samples (3.7 and 7.9 degrees from the module's, against 3.6 and 10.4). The light through the
+# strands keeps 4: its backlit mean moved by 14 % at one sample
+SHEEN_SAMPLES = 1
+
+
 def test_the_modules_sheen_follows_the_light_as_eevees_does(blender, tmp_path):
     # A sun at two azimuths: the brightest sheen on the sphere (Sheen strength on minus off, both
     # engines) lies within 20 degrees of EEVEE's, and EEVEE's moves by more than that between them
@@ -182,9 +192,9 @@ def test_the_modules_sheen_follows_the_light_as_eevees_does(blender, tmp_path):
         sun.rotation_euler = (math.radians(55.0), 0.0, math.radians(azimuth))
         scene.view_layers[0].update()
         fur.pelt.sheen_strength = 0.0
-        flat = render_image(scene, size=SIZE, samples=4, linear=True, shadows=False)
+        flat = render_image(scene, size=SIZE, samples=SHEEN_SAMPLES, linear=True, shadows=False)
         fur.pelt.sheen_strength = 0.6
-        shiny = render_image(scene, size=SIZE, samples=4, linear=True, shadows=False)
+        shiny = render_image(scene, size=SIZE, samples=SHEEN_SAMPLES, linear=True, shadows=False)
         eevee = metrics.luminance(shiny[..., :3] - flat[..., :3])
         path = tmp_path / f"coat_{azimuth:+.0f}.glb"
         export(blender, fur, path, fins=True)
