@@ -954,8 +954,10 @@ def test_the_demo_coat_keeps_its_pinned_positions(blender):
         p = positions(evaluated(fur))
         moments = pinned[f"frame{frame}_moments"]
         assert len(p) == int(moments[0]), frame
-        # float32 rounding, not a moved vertex: a few ulps of coordinates about 1 unit in size
-        np.testing.assert_allclose(p[::16], pinned[f"frame{frame}_every_16th"], rtol=0, atol=2e-6, err_msg=f"frame {frame}")
+        # float32 rounding, not a moved vertex: tens of ulps of coordinates up to 2.3 units in size (the
+        # skinned skin's arithmetic differs between CPUs: 2.9e-6 at most on an AMD EPYC, 0 on the machine
+        # that pinned them; a lift that turns the lean or the height moves vertices by 1e-3 and more)
+        np.testing.assert_allclose(p[::16], pinned[f"frame{frame}_every_16th"], rtol=0, atol=1e-5, err_msg=f"frame {frame}")
         p64 = p.astype(np.float64)
         np.testing.assert_allclose(np.concatenate([p64.sum(axis=0), (p64 * p64).sum(axis=0)]), moments[1:],
                                    rtol=1e-6, atol=1e-6 * len(p), err_msg=f"frame {frame}")
