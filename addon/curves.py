@@ -139,7 +139,6 @@ def convert(context, fur, limit=DEFAULT_CURVE_LIMIT, segments=8, seed=None, name
         curves.attributes.new(attr, kind, domain).data.foreach_set(key, np.ascontiguousarray(values, np.float32).ravel())
 
     add(A.HEIGHT, "FLOAT", "POINT", data["height"])
-    add(A.DENSITY, "FLOAT", "POINT", np.ones(count * per))
     add(A.BASE_NORMAL, "FLOAT_VECTOR", "POINT", np.repeat(data["normal"], per, axis=0), "vector")
     add(SHADE, "FLOAT", "CURVE", data["brightness"])
     if data["color"] is not None:   # Colour Source: each strand the colour of the surface at its root

@@ -492,7 +492,6 @@ def groom_reference(pelt, fur, groom_obj):
         data.attributes.new(name, kind, domain).data.foreach_set(key, np.ascontiguousarray(values, np.float32).ravel())
 
     add(A.HEIGHT, "FLOAT", "POINT", along / total[curve_of])
-    add(A.DENSITY, "FLOAT", "POINT", np.ones(n_points))
     add(A.BASE_NORMAL, "FLOAT_VECTOR", "POINT", normal[curve_of], "vector")
     add(pelt.addon.curves.SHADE, "FLOAT", "CURVE", np.ones(n_curves))
     for m in list(curves.modifiers):   # the groom's points are already where they grow

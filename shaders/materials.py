@@ -371,7 +371,7 @@ def _common(t: Tree, lights, tangent=None, fixed=None):
         return t.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=name)
 
     height = attr(A.HEIGHT).outputs["Fac"]
-    density = attr(A.DENSITY).outputs["Fac"]
+    density = t.math("SUBTRACT", 1.0, attr(A.BARE).outputs["Fac"])   # pelt_bare is stored only with a mask
     to_world_n = t.node("ShaderNodeVectorTransform", vector_type="NORMAL", convert_from="OBJECT", convert_to="WORLD")
     t.link(attr(A.BASE_NORMAL).outputs["Vector"], to_world_n.inputs[0])
     to_world_t = t.node("ShaderNodeVectorTransform", vector_type="VECTOR", convert_from="OBJECT", convert_to="WORLD")

@@ -135,9 +135,11 @@ def test_shells_sit_at_slice_heights_leaning_along_the_hair():
     assert len(me.vertices) == 8 * V + 2 * V
     assert (kind == A.KIND_SHELL).sum() == 8 * len(base.polygons)
     assert (kind == A.KIND_FIN).sum() == len(base.edges)
-    for name in (A.TANGENT, A.BASE_NORMAL, A.UV, A.DENSITY):
+    for name in (A.TANGENT, A.BASE_NORMAL, A.UV):
         assert name in me.attributes
-    assert not any(name in me.attributes for name in (A.LIFT, "pelt_base_pos", "pelt_fin", "pelt_comb_corner", "pelt_comb_strength"))
+    # nothing the materials do not read, and no density without a mask (a missing pelt_bare is full density)
+    assert not any(name in me.attributes for name in (A.LIFT, A.REACH, A.DENSITY, A.BARE, "pelt_base_pos", "pelt_fin",
+                                                      "pelt_comb_corner", "pelt_comb_strength"))
 
 
 def _slices_and_materials(me, fur):
@@ -351,8 +353,8 @@ def test_zero_mask_makes_no_geometry(control):
 
 
 def test_the_density_mask_reaches_every_shell_and_fin_vertex_as_its_value():
-    # the mask thins the fur where it is between 0 and 1: its value travels with each vertex to the
-    # materials (pelt_density), which multiply the coverage by it (see test_materials)
+    # the mask thins the fur where it is between 0 and 1: what it takes away travels with each vertex
+    # to the materials (pelt_bare, 1 - the mask), which multiply the coverage by 1 - it (see test_materials)
     no_camera()
     s = sphere(16, 8)
     group = s.vertex_groups.new(name="thin")
@@ -364,7 +366,8 @@ def test_the_density_mask_reaches_every_shell_and_fin_vertex_as_its_value():
     fur.pelt.density_mask = "thin"
     me = evaluated(fur)
     V = len(s.data.vertices)
-    density, weight = attribute(me, A.DENSITY), attribute(me, A.WEIGHT)
+    assert A.DENSITY not in me.attributes
+    density, weight = 1.0 - attribute(me, A.BARE), attribute(me, A.WEIGHT)
     np.testing.assert_allclose(density[weight > 0].reshape(3, V), np.broadcast_to(weights, (3, V)), atol=1e-6)
     fin_vertices = weight == 0
     assert fin_vertices.sum() == 2 * V
@@ -856,6 +859,28 @@ def test_sharing_never_depends_on_names(names, blender):
     activate(f2)
     bpy.ops.pelt.bake_to_mesh()
     assert len(f2.data.materials) == 2 and all(m.users for m in f2.data.materials)
+
+
+def test_a_coat_given_its_own_look_keeps_the_wrapper_its_materials_were_built_with():
+    # A file's coats may come from an older Pelt, whose wrapper and materials agree on attributes the
+    # current ones do not (pelt_density became pelt_bare). A coat taking its own copies of shared
+    # materials (a shininess change) must take a copy of their wrapper too, not a new build: marked
+    # here by a node the current build does not make
+    first, second = (sphere(8, 4, name=n) for n in ("First", "Second"))
+    for obj in (first, second):
+        add_fur(obj, shells=4, auto_shells=False)
+    f1, f2 = coat(first), coat(second)
+    shared = f1.pelt.wrapper
+    assert f2.pelt.wrapper == shared
+    shared.nodes.new("NodeFrame").label = "built by an older Pelt"
+    f2.pelt.shininess = 250.0
+    own = f2.pelt.wrapper
+    assert own != shared and f1.pelt.wrapper == shared and f2.modifiers["Pelt"].node_group == own
+    assert any(n.label == "built by an older Pelt" for n in own.nodes)
+    worn = [n.inputs["Material"].default_value for n in own.nodes if n.bl_idname == "GeometryNodeSetMaterial"]
+    assert sorted(m.name for m in worn) == sorted(m.name for m in O.materials_of(f2))
+    assert not set(worn) & set(O.materials_of(f1))
+    assert {m.original for m in evaluated(f2).materials} == set(O.materials_of(f2))
 
 
 def test_bake_to_mesh_keeps_uvs_attributes_and_materials():

@@ -81,7 +81,7 @@ def test_shell_material_structure(blender):
     assert {"ShaderNodeAttribute", "ShaderNodeTexImage", "ShaderNodeGroup", "ShaderNodeOutputMaterial"} <= kinds
     attrs = {n.attribute_name for n in nodes if n.bl_idname == "ShaderNodeAttribute"}
     A = blender.attributes
-    assert {A.HEIGHT, A.UV, A.TANGENT, A.BASE_NORMAL, A.DENSITY, A.WEIGHT} <= attrs
+    assert {A.HEIGHT, A.UV, A.TANGENT, A.BASE_NORMAL, A.BARE, A.WEIGHT} <= attrs
     images = {n.image for n in nodes if n.bl_idname == "ShaderNodeTexImage"}
     assert images == {fur.pelt.shell_images[0].image, fur.pelt.color_image}
     shading = nodes["Pelt Fur Shading"]
@@ -499,7 +499,6 @@ def fin_card(fur, weight):
     me = card.data
     me.attributes.new("pelt_uv", "FLOAT2", "CORNER").data.foreach_set("vector", [0, 0, 1, 0, 1, 1, 0, 1])
     me.attributes.new("pelt_height", "FLOAT", "POINT").data.foreach_set("value", [0, 0, 1, 1])
-    me.attributes.new("pelt_density", "FLOAT", "POINT").data.foreach_set("value", [1.0] * 4)
     me.attributes.new("pelt_base_normal", "FLOAT_VECTOR", "POINT").data.foreach_set("vector", [0, 0, 1] * 4)
     if weight is not None:
         me.attributes.new("pelt_fin_weight", "FLOAT", "POINT").data.foreach_set("value", [weight] * 4)
@@ -544,7 +543,7 @@ def look_card(fur, x, y, base_normal, fin, density=1.0, **look):
     card = mesh_object("Card", [(x - h, y - h, 0), (x + h, y - h, 0), (x + h, y + h, 0), (x - h, y + h, 0)], [(0, 1, 2, 3)])
     me = card.data
     me.attributes.new("pelt_uv", "FLOAT2", "CORNER").data.foreach_set("vector", [0, 0, 1, 0, 1, 1, 0, 1])
-    for name, value in (("pelt_height", 1.0), ("pelt_density", density), ("pelt_weight", 1.0), ("pelt_fill", 0.0)):
+    for name, value in (("pelt_height", 1.0), ("pelt_bare", 1.0 - density), ("pelt_weight", 1.0), ("pelt_fill", 0.0)):
         me.attributes.new(name, "FLOAT", "POINT").data.foreach_set("value", [value] * 4)
     me.attributes.new("pelt_base_normal", "FLOAT_VECTOR", "POINT").data.foreach_set("vector", list(base_normal) * 4)
     me.materials.append(fur.pelt.fin_material if fin else fur.pelt.shell_materials[0].material)

@@ -276,7 +276,17 @@ def own_materials(fur):
         c = m.copy()
         c.name = datablock_name(label(fur), m.get(ROLE, "Fin"))
         copies.append(c)
-    wrapper = wrapper_group(datablock_name(label(fur), "wrapper"), copies[:-1], copies[-1], baked_slices(fur), depths(fur))
+    # the wrapper is copied too, not rebuilt: a file's coat made by an older Pelt keeps the wrapper its
+    # materials were built with (they agree on the attributes the coat carries)
+    if s.wrapper is None:
+        wrapper = wrapper_group(datablock_name(label(fur), "wrapper"), copies[:-1], copies[-1], baked_slices(fur), depths(fur))
+    else:
+        wrapper = s.wrapper.copy()
+        wrapper.name = datablock_name(label(fur), "wrapper")
+        swap = dict(zip(mats, copies))
+        for node in wrapper.nodes:
+            if node.bl_idname == "GeometryNodeSetMaterial" and node.inputs["Material"].default_value in swap:
+                node.inputs["Material"].default_value = swap[node.inputs["Material"].default_value]
     wrapper[ROLE] = "wrapper"
     _set_materials(fur, copies[:-1], copies[-1], wrapper)
     sync.geometry(fur)

@@ -196,7 +196,7 @@ def _chord_weight(t, skin, normal, height):
     return t.math("DIVIDE", root, t.math("MAXIMUM", mean.outputs["Mean"], 1e-12))
 
 
-def _named_something(t, name_socket):
+def named_something(t, name_socket):
     """1 where a name is given (a string input that is not empty), else 0: a single value, no field."""
     empty = t.node("FunctionNodeCompare", data_type="STRING", operation="EQUAL")
     t.set(empty.inputs[8], name_socket)   # the string sockets (A and B name several)
@@ -236,7 +236,7 @@ def _build_core(t: Tree):
     bare = delete(t, geo, t.math("LESS_THAN", on_domain(t, grows, "FACE"), 1e-6), "FACE", "ONLY_FACE")
     bare = delete(t, bare, t.math("LESS_THAN", t.node("GeometryNodeInputMeshVertexNeighbors").outputs["Face Count"], 0.5), "POINT")
     # without a mask or a map no face is bare, and nothing is counted to find out
-    mapped = t.math("MAXIMUM", _named_something(t, I["Density Mask"]), _named_something(t, I["Length Map"]))
+    mapped = t.math("MAXIMUM", named_something(t, I["Density Mask"]), named_something(t, I["Length Map"]))
     geo = switch(t, "GEOMETRY", t.math("GREATER_THAN", mapped, 0.5), geo, bare)
 
     normal = t.vmath("NORMALIZE", t.node("GeometryNodeInputNormal").outputs["Normal"])

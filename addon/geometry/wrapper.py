@@ -10,7 +10,7 @@ import numpy as np
 from ... import furgen
 from ... import attributes as A
 from ...shaders.nodetree import rebuilding
-from .core import around_core
+from .core import around_core, named_something
 from .nodes import named, remove, sample, store, switch, table
 
 WRAPPER_TAG = "pelt_wrapper_slices"
@@ -55,18 +55,23 @@ def wrapper_steps(name: str, shell_materials, fin_material, slices: int, depths=
     return tree
 
 
-def _reach_for_lift(t, geo):
-    """``geo`` with its lift (a vector along the hair direction, pelt_tangent) carried as its length: every
-    shell realises one float a vertex for it instead of three."""
+def _as_the_coat_carries(t, geo, masked):
+    """``geo`` (the core's skin or fins) with its attributes as every shell and fin realises them: the lift
+    (a vector along the hair direction, pelt_tangent) as its length, one float a vertex instead of three;
+    the density mask as what it takes away (pelt_bare), stored only when the coat has a mask: a missing
+    attribute reads 0 in the materials, full density, so an unused mask costs the coat nothing."""
     lift = named(t, A.LIFT, "FLOAT_VECTOR").outputs["Attribute"]
-    return remove(t, store(t, geo, A.REACH, t.vmath("LENGTH", lift, out="Value"), "FLOAT", "POINT"), (A.LIFT,))
+    geo = remove(t, store(t, geo, A.REACH, t.vmath("LENGTH", lift, out="Value"), "FLOAT", "POINT"), (A.LIFT,))
+    bare = t.math("SUBTRACT", 1.0, named(t, A.DENSITY).outputs["Attribute"])
+    return remove(t, switch(t, "GEOMETRY", masked, geo, store(t, geo, A.BARE, bare, "FLOAT", "POINT")), (A.DENSITY,))
 
 
 def _build_wrapper(tree, shell_materials, fin_material, slices, depths):
     t, gi, go, core = around_core(tree)
     count, drawn = core.outputs["Count"], core.outputs["Drawn"]
     variants = t.node("GeometryNodeGeometryToInstance")
-    skin, fins = _reach_for_lift(t, core.outputs["Skin"]), _reach_for_lift(t, core.outputs["Fins"])
+    masked = named_something(t, gi.outputs["Density Mask"])   # (a single value: a mask's name is given)
+    skin, fins = (_as_the_coat_carries(t, core.outputs[k], masked) for k in ("Skin", "Fins"))
     # A multi-input socket lists its newest link first and makes instances in that order: link the
     # materials last to first so instance i carries material i, and check that it does.
     for mat in reversed(shell_materials):
