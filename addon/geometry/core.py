@@ -12,7 +12,7 @@ from . import cache, inputs as GI
 from .nodes import delete, named, on_domain, remove, sample, store, switch, xy
 
 CORE_NAME = "Pelt Coat"
-CORE_VERSION = 26  # bump when the tree changes: files made by older versions get rebuilt
+CORE_VERSION = 27  # bump when the tree changes: files made by older versions get rebuilt
 CORE_TAG = "pelt_core_version"   # the ID property that marks the core group (its name is for people)
 
 # the skin Simplify Skin made (the coat modifier's input geometry, handed on by the wrapper)
@@ -244,21 +244,15 @@ def _build_core(t: Tree):
     geo = store(t, geo, A.DENSITY, density, "FLOAT", "POINT")
     # the surface's colour (Colour Source) at each skin point, for every shell and fin above it; a coat
     # without one stores nothing (the switch takes a single value: whether a name is given)
-    no_colour = t.node("FunctionNodeCompare", data_type="STRING", operation="EQUAL")
-    t.set(no_colour.inputs[8], I["Color Map"])   # the string sockets (A and B name several)
-    no_colour.inputs[9].default_value = ""
     coloured = store(t, geo, A.COLOR, named(t, I["Color Map"], "FLOAT_COLOR").outputs["Attribute"], "FLOAT_COLOR", "POINT")
-    geo = switch(t, "GEOMETRY", no_colour.outputs[0], coloured, geo)
+    geo = switch(t, "GEOMETRY", named_something(t, I["Color Map"]), geo, coloured)
     # the Surface Maps' values (a vertex group or attribute each) under every shell and fin: the
     # materials blend the strand variants baked at the maps' levels. Nothing stored without a map
-    no_map = t.node("FunctionNodeCompare", data_type="STRING", operation="EQUAL")
-    t.set(no_map.inputs[8], I["Variant Map"])
-    no_map.inputs[9].default_value = ""
     values = t.node("ShaderNodeCombineXYZ")
     t.link(t.math("MAXIMUM", named(t, I["Variant Map"]).outputs["Attribute"], 0.0), values.inputs["X"])
     t.link(t.math("MAXIMUM", named(t, I["Variant Map 2"]).outputs["Attribute"], 0.0), values.inputs["Y"])
     varied = store(t, geo, A.VARIANT, values.outputs[0], "FLOAT_VECTOR", "POINT")
-    geo = switch(t, "GEOMETRY", no_map.outputs[0], varied, geo)
+    geo = switch(t, "GEOMETRY", named_something(t, I["Variant Map"]), geo, varied)
     # texture coordinates in tiles; without the named UV map, a planar projection of the positions
     uv = named(t, I["UV Map"], "FLOAT_VECTOR")
     pos = t.node("GeometryNodeInputPosition").outputs[0]
